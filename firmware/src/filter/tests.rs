@@ -1,0 +1,262 @@
+use super::*;
+use crate::map::Landmark;
+use rand_core::SeedableRng;
+use rand_xorshift::XorShiftRng;
+
+fn rng(seed: u64) -> XorShiftRng {
+    XorShiftRng::seed_from_u64(seed)
+}
+
+fn ring_map(n: u16, radius: f32) -> Map<64> {
+    let mut map = Map::new(Bounds::square(radius + 5.0)).unwrap();
+    for i in 0..n {
+        let a = TAU * f32::from(i) / f32::from(n);
+        let class = Class::ALL[usize::from(i) % Class::COUNT];
+        map.push(Landmark::new(i, radius * libm::cosf(a), radius * libm::sinf(a), class))
+            .unwrap();
+    }
+    map
+}
+
+fn detections_from(map: &Map<64>, truth: Pose, with_id: bool) -> std::vec::Vec<Detection> {
+    map.iter()
+        .map(|l| {
+            let b = truth.bearing_to(l.x, l.y);
+            if with_id {
+                Detection::with_id(b, l.class, l.id)
+            } else {
+                Detection::by_class(b, l.class)
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn systematic_counts_match_a_hand_computed_case() {
+    // Cumulative weights 0.1, 0.3, 0.6, 1.0.
+    let w = [0.1f32, 0.2, 0.3, 0.4];
+    let mut counts = [0u32; 4];
+    // Offset 0.5: pointers 0.125, 0.375, 0.625, 0.875.
+    counts_from_pointers(&w, 1.0, 4, &mut counts, |k| (k as f32 + 0.5) / 4.0);
+    assert_eq!(counts, [0, 1, 1, 2]);
+    // Offset 0: pointers 0, 0.25, 0.5, 0.75.
+    counts_from_pointers(&w, 1.0, 4, &mut counts, |k| k as f32 / 4.0);
+    assert_eq!(counts, [1, 1, 1, 1]);
+    // Unnormalised weights give the same answer.
+    let w10 = [1.0f32, 2.0, 3.0, 4.0];
+    counts_from_pointers(&w10, 10.0, 4, &mut counts, |k| (k as f32 + 0.5) / 4.0);
+    assert_eq!(counts, [0, 1, 1, 2]);
+}
+
+#[test]
+fn every_scheme_keeps_n_and_is_unbiased() {
+    let base = [0.05f32, 0.4, 0.0, 0.15, 0.3, 0.1];
+    let n = base.len();
+    for scheme in [
+        Resampler::Systematic,
+        Resampler::Stratified,
+        Resampler::Multinomial,
+        Resampler::Residual,
+    ] {
+        let mut r = rng(3);
+        let mut mean = [0.0f64; 6];
+        let trials = 20_000;
+        for _ in 0..trials {
+            let mut w = base;
+            let mut counts = [0u32; 6];
+            replication_counts(scheme, &mut w, &mut r, &mut counts);
+            assert_eq!(counts.iter().sum::<u32>() as usize, n, "{scheme:?}");
+            assert_eq!(counts[2], 0, "{scheme:?} copied a zero-weight particle");
+            for (m, c) in mean.iter_mut().zip(counts) {
+                *m += f64::from(c) / trials as f64;
+            }
+        }
+        for (i, m) in mean.iter().enumerate() {
+            let expect = f64::from(base[i]) * n as f64;
+            assert!((m - expect).abs() < 0.03, "{scheme:?} particle {i}: {m} vs {expect}");
+        }
+    }
+}
+
+#[test]
+fn copy_by_counts_replicates_in_place() {
+    let mut x = [0.0f32, 1.0, 2.0, 3.0, 4.0];
+    let mut y = x;
+    let mut th = x;
+    let mut counts = [0u32, 3, 0, 0, 2];
+    copy_by_counts(&mut x, &mut y, &mut th, &mut counts);
+    let mut got = x.to_vec();
+    got.sort_by(f32::total_cmp);
+    assert_eq!(got, [1.0, 1.0, 1.0, 4.0, 4.0]);
+    assert_eq!(x, y);
+    assert_eq!(x, th);
+}
+
+#[test]
+fn circular_mean_heading_across_pi() {
+    let mut pf: ParticleFilter<4> = ParticleFilter::new(FilterConfig::default());
+    pf.init_around(Pose::ORIGIN, [0.0; 3], 4, &mut rng(1)).unwrap();
+    let hs = [PI - 0.1, -PI + 0.1, PI - 0.05, -PI + 0.05];
+    pf.th[..4].copy_from_slice(&hs);
+    let est = pf.estimate();
+    assert!(
+        (est.pose.theta.abs() - PI).abs() < 1e-4,
+        "mean heading {} should be ±π",
+        est.pose.theta
+    );
+    // Residuals are wrapped about the mean: spread is small, not ~π².
+    let expect = (0.1f32 * 0.1 * 2.0 + 0.05 * 0.05 * 2.0) / 4.0;
+    assert!((est.cov[5] - expect).abs() < 1e-4, "{}", est.cov[5]);
+}
+
+#[test]
+fn estimate_is_the_weighted_mean() {
+    let mut pf: ParticleFilter<2> = ParticleFilter::new(FilterConfig::default());
+    pf.init_around(Pose::ORIGIN, [0.0; 3], 2, &mut rng(1)).unwrap();
+    pf.x[..2].copy_from_slice(&[0.0, 4.0]);
+    pf.logw[..2].copy_from_slice(&[0.0, libm::logf(3.0)]);
+    let est = pf.estimate();
+    assert!((est.pose.x - 3.0).abs() < 1e-5);
+    assert!((est.cov[0] - 3.0).abs() < 1e-4); // 0.25·9 + 0.75·1
+    assert!((est.n_eff - 1.6).abs() < 1e-4); // 16 / 10
+}
+
+#[test]
+fn capacity_and_inputs_are_checked() {
+    let mut pf: ParticleFilter<8> = ParticleFilter::new(FilterConfig::default());
+    let b = Bounds::square(1.0);
+    assert_eq!(
+        pf.init_global(&b, 9, &mut rng(1)),
+        Err(FilterError::Capacity {
+            requested: 9,
+            capacity: 8
+        })
+    );
+    assert_eq!(pf.init_global(&b, 0, &mut rng(1)), Err(FilterError::NoParticles));
+    assert_eq!(pf.predict(Motion::ZERO, &mut rng(1)), Err(FilterError::Uninitialised));
+    pf.init_global(&b, 8, &mut rng(1)).unwrap();
+    let before = pf.xs().to_vec();
+    let bad = Motion {
+        distance_m: f32::NAN,
+        heading_change_rad: 0.0,
+    };
+    assert_eq!(pf.predict(bad, &mut rng(1)), Err(FilterError::NonFinite));
+    assert_eq!(pf.xs(), &before[..], "a refused predict moved particles");
+    let mut cfg = FilterConfig::default();
+    cfg.bearing_sigma_rad = -1.0;
+    assert_eq!(
+        pf.set_config(cfg),
+        Err(FilterError::InvalidConfig("bearing_sigma_rad"))
+    );
+}
+
+#[test]
+fn unusable_detections_are_rejected_not_fatal() {
+    let map = ring_map(6, 10.0);
+    let mut pf: ParticleFilter<64> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(2);
+    pf.init_global(map.bounds(), 64, &mut r).unwrap();
+    let before = pf.log_weights().to_vec();
+    let dets = [
+        Detection::with_id(f32::NAN, Class::Red, 0),
+        Detection::with_id(0.3, Class::Red, 999),
+        Detection::by_class(f32::INFINITY, Class::Blue),
+    ];
+    let rep = pf.update(&dets, &map, &mut r).unwrap();
+    assert_eq!((rep.used, rep.rejected), (0, 3));
+    assert_eq!(pf.log_weights(), &before[..]);
+}
+
+#[test]
+fn collapsed_weights_reinitialise_instead_of_nan() {
+    let map = ring_map(6, 10.0);
+    let mut pf: ParticleFilter<64> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(4);
+    pf.init_global(map.bounds(), 64, &mut r).unwrap();
+    // Every particle thrown out of the plane (as a corrupted state or an
+    // absurd motion would): no weight survives.
+    pf.x[..64].fill(f32::INFINITY);
+    pf.y[..32].fill(f32::NAN);
+    let dets = detections_from(&map, Pose::ORIGIN, true);
+    let rep = pf.update(&dets, &map, &mut r).unwrap();
+    assert!(rep.reinitialised);
+    let est = pf.estimate();
+    assert!(est.pose.is_finite() && est.n_eff.is_finite());
+    assert!(pf.xs().iter().all(|x| map.bounds().contains(*x, 0.0)));
+}
+
+#[test]
+fn global_start_converges_with_known_ids() {
+    let map = ring_map(12, 20.0);
+    let truth = Pose::new(3.0, -4.0, 1.0);
+    let dets = detections_from(&map, truth, true);
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(7);
+    pf.init_global(map.bounds(), 1000, &mut r).unwrap();
+    let mut staged = false;
+    for _ in 0..10 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        let rep = pf.update(&dets, &map, &mut r).unwrap();
+        staged |= rep.stages > 0;
+    }
+    assert!(staged, "a global start should need progressive correction");
+    let est = pf.estimate();
+    assert!(est.pose.distance_to(&truth) < 0.1, "{:?}", est.pose);
+    assert!(wrap_angle(est.pose.theta - truth.theta).abs() < 0.01);
+}
+
+#[test]
+fn class_association_converges_near_the_truth() {
+    let map = ring_map(12, 20.0);
+    let truth = Pose::new(-2.0, 1.0, -0.5);
+    let dets = detections_from(&map, truth, false);
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(8);
+    pf.init_around(truth, [2.0, 2.0, 0.3], 1000, &mut r).unwrap();
+    for _ in 0..10 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        pf.update(&dets, &map, &mut r).unwrap();
+    }
+    let est = pf.estimate();
+    assert!(est.pose.distance_to(&truth) < 0.1, "{:?}", est.pose);
+}
+
+#[test]
+fn one_outlier_does_not_kill_the_right_particles() {
+    let map = ring_map(12, 20.0);
+    let truth = Pose::new(1.0, 1.0, 0.0);
+    let mut dets = detections_from(&map, truth, true);
+    dets[0].bearing_rad = wrap_angle(dets[0].bearing_rad + 1.0);
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(9);
+    pf.init_around(truth, [0.3, 0.3, 0.05], 1000, &mut r).unwrap();
+    for _ in 0..5 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        pf.update(&dets, &map, &mut r).unwrap();
+    }
+    let est = pf.estimate();
+    assert!(est.pose.distance_to(&truth) < 0.05, "{:?}", est.pose);
+}
+
+#[test]
+fn a_seed_fixes_the_run() {
+    let map = ring_map(12, 20.0);
+    let dets = detections_from(&map, Pose::new(1.0, 2.0, 0.3), true);
+    let run = || {
+        let mut pf: ParticleFilter<256> = ParticleFilter::new(FilterConfig::default());
+        let mut r = rng(10);
+        pf.init_global(map.bounds(), 256, &mut r).unwrap();
+        for _ in 0..5 {
+            let m = Motion {
+                distance_m: 0.1,
+                heading_change_rad: 0.05,
+            };
+            pf.predict(m, &mut r).unwrap();
+            pf.update(&dets, &map, &mut r).unwrap();
+        }
+        pf.estimate()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.pose.x.to_bits(), b.pose.x.to_bits());
+    assert_eq!(a.cov.map(f32::to_bits), b.cov.map(f32::to_bits));
+}

@@ -1,0 +1,2 @@
+//! Workspace integration tests live in `tests/tests/`; this library holds
+//! the helpers they share.
