@@ -106,7 +106,10 @@ impl<const W: usize> Plan<W> {
         if points.is_empty() {
             return Err(DriverError::Empty);
         }
-        if points.iter().any(|(x, y)| !(x.is_finite() && y.is_finite())) {
+        if points
+            .iter()
+            .any(|(x, y)| !(x.is_finite() && y.is_finite()))
+        {
             return Err(DriverError::Invalid);
         }
         Vec::from_slice(points)
@@ -402,7 +405,12 @@ mod tests {
     use super::*;
     use crate::model::{DiffDrive, Integration, Motion};
 
-    fn simulate<const W: usize>(driver: &mut Driver<W>, start: Pose, steps: usize, dt: f32) -> (Pose, usize) {
+    fn simulate<const W: usize>(
+        driver: &mut Driver<W>,
+        start: Pose,
+        steps: usize,
+        dt: f32,
+    ) -> (Pose, usize) {
         let robot = DiffDrive::default();
         let mut pose = start;
         let mut moving_steps = 0;
@@ -427,7 +435,10 @@ mod tests {
         let (pose, moving) = simulate(&mut d, Pose::new(0.0, 0.0, 3.0), 2000, 0.05);
         assert!(d.is_done(), "driver still active at {pose:?}");
         let miss = ((pose.x + 3.0).powi(2) + (pose.y - 2.0).powi(2)).sqrt();
-        assert!(miss <= d.config().stop_radius_m + 1e-3, "stopped {miss} m off");
+        assert!(
+            miss <= d.config().stop_radius_m + 1e-3,
+            "stopped {miss} m off"
+        );
         assert!(moving < 2000, "never stopped");
         // Once done it stays stopped.
         assert_eq!(d.command(&pose, 0.05), BodyCommand::STOP);
@@ -451,7 +462,10 @@ mod tests {
             );
             closest = closest.min(((pose.x - 10.0).powi(2) + pose.y.powi(2)).sqrt());
         }
-        assert!(closest <= d.config().proximity_m + 0.06, "closest {closest}");
+        assert!(
+            closest <= d.config().proximity_m + 0.06,
+            "closest {closest}"
+        );
         assert!(d.is_done());
     }
 
@@ -459,8 +473,16 @@ mod tests {
     fn command_segments_run_for_their_duration() {
         let mut d: Driver<4> = Driver::new(DriverConfig::default());
         let segs = [
-            Segment { speed_mps: 1.0, turn_rate_rps: 0.0, duration_s: 2.0 },
-            Segment { speed_mps: 0.5, turn_rate_rps: 0.5, duration_s: 1.0 },
+            Segment {
+                speed_mps: 1.0,
+                turn_rate_rps: 0.0,
+                duration_s: 2.0,
+            },
+            Segment {
+                speed_mps: 0.5,
+                turn_rate_rps: 0.5,
+                duration_s: 1.0,
+            },
         ];
         d.set_plan(Plan::commands(&segs).unwrap());
         let mut speeds = std::vec::Vec::new();
@@ -501,8 +523,15 @@ mod tests {
             Plan::<2>::waypoints(&[(f32::NAN, 0.0)]).unwrap_err(),
             DriverError::Invalid
         );
-        let bad = Segment { speed_mps: 1.0, turn_rate_rps: 0.0, duration_s: -1.0 };
-        assert_eq!(Plan::<2>::commands(&[bad]).unwrap_err(), DriverError::Invalid);
+        let bad = Segment {
+            speed_mps: 1.0,
+            turn_rate_rps: 0.0,
+            duration_s: -1.0,
+        };
+        assert_eq!(
+            Plan::<2>::commands(&[bad]).unwrap_err(),
+            DriverError::Invalid
+        );
         assert_eq!(
             Plan::<2>::random(Bounds::square(1.0), 2.0, 0).unwrap_err(),
             DriverError::Invalid

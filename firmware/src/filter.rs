@@ -136,8 +136,7 @@ impl FilterConfig {
         if !(self.outlier_prob.is_finite() && (0.0..1.0).contains(&self.outlier_prob)) {
             return Err(FilterError::InvalidConfig("outlier_prob"));
         }
-        if !(self.fov_half_rad.is_finite() && self.fov_half_rad > 0.0 && self.fov_half_rad <= PI)
-        {
+        if !(self.fov_half_rad.is_finite() && self.fov_half_rad > 0.0 && self.fov_half_rad <= PI) {
             return Err(FilterError::InvalidConfig("fov_half_rad"));
         }
         if self.motion.validate().is_err() {
@@ -203,7 +202,9 @@ impl core::fmt::Display for FilterError {
                 "{requested} particles requested but the filter holds at most {capacity}"
             ),
             FilterError::NoParticles => f.write_str("at least one particle is needed"),
-            FilterError::InvalidConfig(name) => write!(f, "filter setting `{name}` is out of range"),
+            FilterError::InvalidConfig(name) => {
+                write!(f, "filter setting `{name}` is out of range")
+            }
             FilterError::NonFinite => f.write_str("pose, spread or motion is not finite"),
             FilterError::Uninitialised => f.write_str("the filter has not been initialised"),
         }
@@ -427,7 +428,11 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Moves every particle by the measured motion plus noise drawn from the
     /// motion model. A non-finite motion is refused and nothing moves.
-    pub fn predict<R: Rng + ?Sized>(&mut self, motion: Motion, rng: &mut R) -> Result<(), FilterError> {
+    pub fn predict<R: Rng + ?Sized>(
+        &mut self,
+        motion: Motion,
+        rng: &mut R,
+    ) -> Result<(), FilterError> {
         if self.len == 0 {
             return Err(FilterError::Uninitialised);
         }
@@ -477,7 +482,7 @@ impl<const N: usize> ParticleFilter<N> {
         let floor = self.config.outlier_floor();
         self.log_likelihoods(&assoc, map, Lik::Robust(floor));
         let full_ess = self.ess_with(1.0);
-        if !(full_ess >= 1.0) {
+        if full_ess.is_nan() || full_ess < 1.0 {
             // NaN or nothing left: every weight collapsed. Start over.
             self.reinit_global(map.bounds(), rng);
             report.reinitialised = true;
@@ -494,7 +499,11 @@ impl<const N: usize> ParticleFilter<N> {
                 self.log_likelihoods(&assoc, map, Lik::Gaussian);
                 let beta = self.stage_beta(remaining);
                 self.apply(beta);
-                remaining = if beta >= remaining { 0.0 } else { remaining - beta };
+                remaining = if beta >= remaining {
+                    0.0
+                } else {
+                    remaining - beta
+                };
                 report.stages += 1;
                 report.n_eff = self.n_eff();
                 if remaining > 0.0 {
@@ -642,7 +651,11 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     fn ess_with(&self, beta: f32) -> f32 {
-        ess(&self.logw[..self.len], Some(&self.scratch[..self.len]), beta)
+        ess(
+            &self.logw[..self.len],
+            Some(&self.scratch[..self.len]),
+            beta,
+        )
     }
 
     /// The largest `β ≤ remaining` whose tempered update keeps

@@ -97,8 +97,9 @@ pub fn wrap_angle(a: f32) -> f32 {
     if (-PI..=PI).contains(&a) {
         a
     } else if a > PI && a <= 3.0 * PI {
+        // (PI, 3PI]: one wrap down.
         a - TAU
-    } else if a < -PI && a >= -3.0 * PI {
+    } else if (-3.0 * PI..-PI).contains(&a) {
         a + TAU
     } else {
         libm::remainderf(a, TAU)

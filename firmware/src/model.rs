@@ -138,9 +138,7 @@ pub enum ModelError {
 impl core::fmt::Display for ModelError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            ModelError::InvalidGeometry => {
-                "robot geometry and limits must be finite and positive"
-            }
+            ModelError::InvalidGeometry => "robot geometry and limits must be finite and positive",
             ModelError::InvalidNoise => "motion noise must be finite and non-negative",
         })
     }
@@ -430,7 +428,10 @@ mod tests {
         assert!(mid.x.hypot(mid.y) < eul.x.hypot(eul.y));
         // Half way round we are at (0, 2) facing -x.
         let half = drive(&robot, n / 2, left, right, Integration::Midpoint);
-        assert!(half.x.abs() < 1e-3 && (half.y - 2.0).abs() < 1e-3, "{half:?}");
+        assert!(
+            half.x.abs() < 1e-3 && (half.y - 2.0).abs() < 1e-3,
+            "{half:?}"
+        );
         assert!((half.theta.abs() - core::f32::consts::PI).abs() < 1e-3);
     }
 
@@ -475,8 +476,10 @@ mod tests {
         assert!(r.validate().is_ok());
         r.wheel_base_m = 0.0;
         assert_eq!(r.validate(), Err(ModelError::InvalidGeometry));
-        let mut n = MotionNoise::default();
-        n.d_per_m = f32::NAN;
+        let n = MotionNoise {
+            d_per_m: f32::NAN,
+            ..MotionNoise::default()
+        };
         assert_eq!(n.validate(), Err(ModelError::InvalidNoise));
     }
 }

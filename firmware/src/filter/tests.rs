@@ -12,8 +12,13 @@ fn ring_map(n: u16, radius: f32) -> Map<64> {
     for i in 0..n {
         let a = TAU * f32::from(i) / f32::from(n);
         let class = Class::ALL[usize::from(i) % Class::COUNT];
-        map.push(Landmark::new(i, radius * libm::cosf(a), radius * libm::sinf(a), class))
-            .unwrap();
+        map.push(Landmark::new(
+            i,
+            radius * libm::cosf(a),
+            radius * libm::sinf(a),
+            class,
+        ))
+        .unwrap();
     }
     map
 }
@@ -73,7 +78,10 @@ fn every_scheme_keeps_n_and_is_unbiased() {
         }
         for (i, m) in mean.iter().enumerate() {
             let expect = f64::from(base[i]) * n as f64;
-            assert!((m - expect).abs() < 0.03, "{scheme:?} particle {i}: {m} vs {expect}");
+            assert!(
+                (m - expect).abs() < 0.03,
+                "{scheme:?} particle {i}: {m} vs {expect}"
+            );
         }
     }
 }
@@ -95,7 +103,8 @@ fn copy_by_counts_replicates_in_place() {
 #[test]
 fn circular_mean_heading_across_pi() {
     let mut pf: ParticleFilter<4> = ParticleFilter::new(FilterConfig::default());
-    pf.init_around(Pose::ORIGIN, [0.0; 3], 4, &mut rng(1)).unwrap();
+    pf.init_around(Pose::ORIGIN, [0.0; 3], 4, &mut rng(1))
+        .unwrap();
     let hs = [PI - 0.1, -PI + 0.1, PI - 0.05, -PI + 0.05];
     pf.th[..4].copy_from_slice(&hs);
     let est = pf.estimate();
@@ -112,7 +121,8 @@ fn circular_mean_heading_across_pi() {
 #[test]
 fn estimate_is_the_weighted_mean() {
     let mut pf: ParticleFilter<2> = ParticleFilter::new(FilterConfig::default());
-    pf.init_around(Pose::ORIGIN, [0.0; 3], 2, &mut rng(1)).unwrap();
+    pf.init_around(Pose::ORIGIN, [0.0; 3], 2, &mut rng(1))
+        .unwrap();
     pf.x[..2].copy_from_slice(&[0.0, 4.0]);
     pf.logw[..2].copy_from_slice(&[0.0, libm::logf(3.0)]);
     let est = pf.estimate();
@@ -132,8 +142,14 @@ fn capacity_and_inputs_are_checked() {
             capacity: 8
         })
     );
-    assert_eq!(pf.init_global(&b, 0, &mut rng(1)), Err(FilterError::NoParticles));
-    assert_eq!(pf.predict(Motion::ZERO, &mut rng(1)), Err(FilterError::Uninitialised));
+    assert_eq!(
+        pf.init_global(&b, 0, &mut rng(1)),
+        Err(FilterError::NoParticles)
+    );
+    assert_eq!(
+        pf.predict(Motion::ZERO, &mut rng(1)),
+        Err(FilterError::Uninitialised)
+    );
     pf.init_global(&b, 8, &mut rng(1)).unwrap();
     let before = pf.xs().to_vec();
     let bad = Motion {
@@ -142,8 +158,10 @@ fn capacity_and_inputs_are_checked() {
     };
     assert_eq!(pf.predict(bad, &mut rng(1)), Err(FilterError::NonFinite));
     assert_eq!(pf.xs(), &before[..], "a refused predict moved particles");
-    let mut cfg = FilterConfig::default();
-    cfg.bearing_sigma_rad = -1.0;
+    let cfg = FilterConfig {
+        bearing_sigma_rad: -1.0,
+        ..FilterConfig::default()
+    };
     assert_eq!(
         pf.set_config(cfg),
         Err(FilterError::InvalidConfig("bearing_sigma_rad"))
@@ -212,7 +230,8 @@ fn class_association_converges_near_the_truth() {
     let dets = detections_from(&map, truth, false);
     let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
     let mut r = rng(8);
-    pf.init_around(truth, [2.0, 2.0, 0.3], 1000, &mut r).unwrap();
+    pf.init_around(truth, [2.0, 2.0, 0.3], 1000, &mut r)
+        .unwrap();
     for _ in 0..10 {
         pf.predict(Motion::ZERO, &mut r).unwrap();
         pf.update(&dets, &map, &mut r).unwrap();
@@ -229,7 +248,8 @@ fn one_outlier_does_not_kill_the_right_particles() {
     dets[0].bearing_rad = wrap_angle(dets[0].bearing_rad + 1.0);
     let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
     let mut r = rng(9);
-    pf.init_around(truth, [0.3, 0.3, 0.05], 1000, &mut r).unwrap();
+    pf.init_around(truth, [0.3, 0.3, 0.05], 1000, &mut r)
+        .unwrap();
     for _ in 0..5 {
         pf.predict(Motion::ZERO, &mut r).unwrap();
         pf.update(&dets, &map, &mut r).unwrap();
