@@ -1,0 +1,1 @@
+//! The seed's figures as PNG (being written).
