@@ -159,6 +159,7 @@ impl<const W: usize> Plan<W> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct DriverConfig {
     /// Cruise speed, m/s (the seed's 1 m/s).
     pub speed_mps: f32,

@@ -79,6 +79,7 @@ pub enum Resampler {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct FilterConfig {
     /// Standard deviation of a bearing measurement, radians.
     pub bearing_sigma_rad: f32,

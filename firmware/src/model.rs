@@ -148,6 +148,7 @@ impl core::fmt::Display for ModelError {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct DiffDrive {
     /// Wheel radius, metres.
     pub wheel_radius_m: f32,
@@ -317,6 +318,7 @@ impl Odometry {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct MotionNoise {
     /// Distance noise per metre travelled (m/m).
     pub d_per_m: f32,

@@ -7,5 +7,9 @@
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod config;
+pub mod output;
 pub mod plots;
 pub mod record;
+pub mod sim;
+pub mod world;

@@ -1,0 +1,563 @@
+//! The simulation's configuration: defaults, a TOML file, command-line
+//! overrides, and one validation that names the first problem.
+//!
+//! Every key of the TOML file has the name of its command-line flag with
+//! `-` spelled `_` (`--map-half` is `map_half`); the advanced sections
+//! `[world]`, `[robot]`, `[filter]` and `[driver]` have no flags. Unknown
+//! keys are errors, so a typo cannot silently fall back to a default. The
+//! run writes the configuration it used, every noise value included, as
+//! `config.toml`, which can be passed back with `--config` to reproduce it.
+
+use firmware::driver::{DriverConfig, Segment};
+use firmware::filter::FilterConfig;
+use firmware::model::DiffDrive;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// Most particles the simulator can run (its largest filter capacity).
+pub const MAX_PARTICLES: u32 = 131_072;
+/// Most landmarks a map may hold.
+pub const MAX_LANDMARKS: u32 = 256;
+/// Most waypoints or command segments in a plan.
+pub const MAX_PLAN: usize = 1024;
+
+/// The seed's three simulation modes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Random waypoints from a seeded stream, for `steps` steps.
+    #[default]
+    Random,
+    /// The given waypoints in order, stopping on the last.
+    Chosen,
+    /// Open-loop command segments of speed, turn rate and duration.
+    Specific,
+}
+
+impl Mode {
+    /// The mode's name as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Random => "random",
+            Mode::Chosen => "chosen",
+            Mode::Specific => "specific",
+        }
+    }
+}
+
+/// Which landmarks the sensor reports each step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Obs {
+    /// One random landmark in view (the seed's method).
+    One,
+    /// Every landmark in view.
+    #[default]
+    All,
+}
+
+/// Whether the sensor tells which landmark it saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Correspondence {
+    /// Each detection carries the landmark's id (the seed's filter knows
+    /// which landmark it measured).
+    #[default]
+    Known,
+    /// Detections carry only a class; the filter associates by class.
+    Class,
+}
+
+/// Noise of the simulated world (the truth the filter does not see).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldNoise {
+    /// Relative error between a wheel's commanded and actual rotation
+    /// (standard deviation per step).
+    pub actuator_sigma: f32,
+    /// Relative slip between a wheel's rotation and its ground travel
+    /// (standard deviation per step): what makes odometry drift.
+    pub slip_sigma: f32,
+    /// Encoder miscount, ticks (standard deviation per step, accumulating).
+    pub tick_sigma: f32,
+}
+
+impl Default for WorldNoise {
+    fn default() -> Self {
+        WorldNoise {
+            actuator_sigma: 0.02,
+            slip_sigma: 0.02,
+            tick_sigma: 0.5,
+        }
+    }
+}
+
+/// Everything a run is configured with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Simulation mode.
+    pub mode: Mode,
+    /// Seed of every random stream of the run (map, world, sensor, filter).
+    pub seed: u64,
+    /// Steps to run (random mode), or the most steps (other modes).
+    pub steps: u32,
+    /// Active particles.
+    pub particles: u32,
+    /// Landmarks on the generated map.
+    pub landmarks: u32,
+    /// Half the side of the square map, metres.
+    pub map_half: f32,
+    /// Sensor field of view, degrees (360: all around).
+    pub fov_deg: f32,
+    /// Standard deviation of the bearing noise, degrees.
+    pub bearing_noise_deg: f32,
+    /// Which landmarks the sensor reports.
+    pub obs: Obs,
+    /// Whether detections carry landmark ids.
+    pub correspondence: Correspondence,
+    /// Probability that the sensor reports a wrong class.
+    pub class_confusion: f32,
+    /// Probability, per genuine detection, of an extra spurious detection
+    /// at a random bearing.
+    pub outlier_rate: f32,
+    /// Control period, seconds.
+    pub dt: f32,
+    /// The robot's true (and odometry's) start pose `[x, y, θ]`, metres and
+    /// radians.
+    pub start: [f32; 3],
+    /// Waypoints `[x, y]` for chosen mode.
+    pub waypoints: Vec<[f32; 2]>,
+    /// Segments `[speed m/s, turn rate rad/s, duration s]` for specific mode.
+    pub commands: Vec<[f32; 3]>,
+    /// Take a particle snapshot every this many steps (0: only first and
+    /// last).
+    pub snapshot_every: u32,
+    /// Filter bearing σ in degrees, if not the sensor's own.
+    pub filter_bearing_noise_deg: Option<f32>,
+    /// World noise.
+    pub world: WorldNoise,
+    /// The robot.
+    pub robot: DiffDrive,
+    /// Filter tuning (its bearing σ and field of view follow the sensor's).
+    pub filter: FilterConfig,
+    /// Waypoint follower.
+    pub driver: DriverConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            mode: Mode::Random,
+            seed: 1,
+            steps: 600,
+            particles: 1000,
+            landmarks: 40,
+            map_half: 50.0,
+            fov_deg: 360.0,
+            bearing_noise_deg: 2.0,
+            obs: Obs::All,
+            correspondence: Correspondence::Known,
+            class_confusion: 0.0,
+            outlier_rate: 0.0,
+            dt: 0.1,
+            start: [0.0, 0.0, 0.0],
+            waypoints: Vec::new(),
+            commands: Vec::new(),
+            snapshot_every: 25,
+            filter_bearing_noise_deg: None,
+            world: WorldNoise::default(),
+            robot: DiffDrive::default(),
+            filter: FilterConfig::default(),
+            driver: DriverConfig::default(),
+        }
+    }
+}
+
+/// A configuration problem, in one line.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConfigError(pub String);
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
+    Err(ConfigError(msg.into()))
+}
+
+impl SimConfig {
+    /// Reads a TOML file; missing keys take their defaults.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError(format!("cannot read config {}: {e}", path.display())))?;
+        Self::from_toml(&text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses TOML text; missing keys take their defaults.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError(one_line(&e.to_string())))
+    }
+
+    /// The configuration as TOML (what `config.toml` holds).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
+    }
+
+    /// Checks everything, naming the first problem.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite_pos = |v: f32| v.is_finite() && v > 0.0;
+        if self.particles == 0 {
+            return err("--particles must be at least 1");
+        }
+        if self.particles > MAX_PARTICLES {
+            return err(format!(
+                "--particles {} exceeds the simulator's capacity of {MAX_PARTICLES}",
+                self.particles
+            ));
+        }
+        if self.landmarks == 0 {
+            return err("--landmarks must be at least 1: an empty map cannot localise");
+        }
+        if self.landmarks > MAX_LANDMARKS {
+            return err(format!(
+                "--landmarks {} exceeds the map capacity of {MAX_LANDMARKS}",
+                self.landmarks
+            ));
+        }
+        if !finite_pos(self.map_half) || self.map_half > 1.0e5 {
+            return err(format!(
+                "--map-half must be a positive number of metres up to 100000, got {}",
+                self.map_half
+            ));
+        }
+        if !(self.fov_deg.is_finite() && self.fov_deg > 0.0 && self.fov_deg <= 360.0) {
+            return err(format!(
+                "--fov-deg must be in (0, 360], got {}",
+                self.fov_deg
+            ));
+        }
+        if !(self.bearing_noise_deg.is_finite()
+            && self.bearing_noise_deg >= 0.0
+            && self.bearing_noise_deg <= 90.0)
+        {
+            return err(format!(
+                "--bearing-noise-deg must be in [0, 90], got {}",
+                self.bearing_noise_deg
+            ));
+        }
+        if let Some(f) = self.filter_bearing_noise_deg {
+            if !(f.is_finite() && f > 0.0 && f <= 90.0) {
+                return err(format!(
+                    "filter_bearing_noise_deg must be in (0, 90], got {f}"
+                ));
+            }
+        }
+        for (name, p) in [
+            ("--class-confusion", self.class_confusion),
+            ("--outlier-rate", self.outlier_rate),
+        ] {
+            if !(p.is_finite() && (0.0..=1.0).contains(&p)) {
+                return err(format!("{name} must be a probability in [0, 1], got {p}"));
+            }
+        }
+        if !finite_pos(self.dt) || self.dt > 10.0 {
+            return err(format!("--dt must be in (0, 10] seconds, got {}", self.dt));
+        }
+        if self.steps == 0 {
+            return err("--steps must be at least 1");
+        }
+        if self.start.iter().any(|v| !v.is_finite()) {
+            return err("start pose must be finite");
+        }
+        let half = self.map_half;
+        if self.start[0].abs() > half || self.start[1].abs() > half {
+            return err(format!(
+                "start ({}, {}) lies outside the map ±{half} m",
+                self.start[0], self.start[1]
+            ));
+        }
+        for (name, v) in [
+            ("world.actuator_sigma", self.world.actuator_sigma),
+            ("world.slip_sigma", self.world.slip_sigma),
+            ("world.tick_sigma", self.world.tick_sigma),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(format!("{name} must be finite and non-negative, got {v}"));
+            }
+        }
+        self.robot
+            .validate()
+            .map_err(|e| ConfigError(format!("[robot]: {e}")))?;
+        self.driver
+            .validate()
+            .map_err(|e| ConfigError(format!("[driver]: {e}")))?;
+        self.filter_config()
+            .validate()
+            .map_err(|e| ConfigError(format!("[filter]: {e}")))?;
+        match self.mode {
+            Mode::Random => {}
+            Mode::Chosen => {
+                if self.waypoints.is_empty() {
+                    return err("chosen mode needs --waypoints \"x,y;x,y;...\" or a file");
+                }
+                if self.waypoints.len() > MAX_PLAN {
+                    return err(format!(
+                        "{} waypoints exceed the plan capacity of {MAX_PLAN}",
+                        self.waypoints.len()
+                    ));
+                }
+                for (i, [x, y]) in self.waypoints.iter().enumerate() {
+                    if !(x.is_finite() && y.is_finite()) {
+                        return err(format!("waypoint {} is not finite", i + 1));
+                    }
+                    if x.abs() > half || y.abs() > half {
+                        return err(format!(
+                            "waypoint {} ({x}, {y}) lies outside the map ±{half} m",
+                            i + 1
+                        ));
+                    }
+                }
+            }
+            Mode::Specific => {
+                if self.commands.is_empty() {
+                    return err("specific mode needs --commands \"v,w,t;...\" or a file");
+                }
+                if self.commands.len() > MAX_PLAN {
+                    return err(format!(
+                        "{} command segments exceed the plan capacity of {MAX_PLAN}",
+                        self.commands.len()
+                    ));
+                }
+                for (i, [v, w, t]) in self.commands.iter().enumerate() {
+                    if !(v.is_finite() && w.is_finite() && t.is_finite()) {
+                        return err(format!("command segment {} is not finite", i + 1));
+                    }
+                    if *t < 0.0 {
+                        return err(format!(
+                            "command segment {} has a negative duration {t} s",
+                            i + 1
+                        ));
+                    }
+                }
+                let total: f32 = self.commands.iter().map(|c| c[2]).sum();
+                if total <= 0.0 {
+                    return err("the command segments last no time at all");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The filter configuration the firmware gets: the `[filter]` tuning with
+    /// the sensor's bearing σ and field of view.
+    pub fn filter_config(&self) -> FilterConfig {
+        let sigma_deg = self
+            .filter_bearing_noise_deg
+            .unwrap_or(self.bearing_noise_deg)
+            // A noise-free sensor still needs a likelihood of finite width.
+            .max(0.05);
+        FilterConfig {
+            bearing_sigma_rad: sigma_deg.to_radians(),
+            fov_half_rad: (0.5 * self.fov_deg).to_radians().min(core::f32::consts::PI),
+            ..self.filter
+        }
+    }
+
+    /// The command segments as the driver takes them.
+    pub fn segments(&self) -> Vec<Segment> {
+        self.commands
+            .iter()
+            .map(|&[v, w, t]| Segment {
+                speed_mps: v,
+                turn_rate_rps: w,
+                duration_s: t,
+            })
+            .collect()
+    }
+
+    /// Steps a run takes: `steps` in random mode; in specific mode the
+    /// commands' total duration (at most `steps`); in chosen mode `steps`
+    /// is a cap (the run ends when the robot stops on the last waypoint).
+    pub fn planned_steps(&self) -> u32 {
+        match self.mode {
+            Mode::Specific => {
+                let total: f32 = self.commands.iter().map(|c| c[2]).sum();
+                let n = (total / self.dt).ceil() as u32;
+                n.clamp(1, self.steps.max(1))
+            }
+            _ => self.steps,
+        }
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Parses `"x,y;x,y;..."` (or the same with one pair per line) into
+/// waypoints.
+pub fn parse_waypoints(text: &str) -> Result<Vec<[f32; 2]>, ConfigError> {
+    parse_tuples::<2>(text, "waypoint", "x,y")
+}
+
+/// Parses `"v,w,t;..."` (or one triple per line) into command segments.
+pub fn parse_commands(text: &str) -> Result<Vec<[f32; 3]>, ConfigError> {
+    parse_tuples::<3>(text, "command segment", "speed,turn_rate,duration")
+}
+
+/// Reads a list argument: if it names an existing file, its contents (one
+/// tuple per line, `#` comments allowed), else the text itself.
+pub fn list_argument(arg: &str) -> Result<String, ConfigError> {
+    let p = Path::new(arg);
+    if p.is_file() {
+        std::fs::read_to_string(p)
+            .map_err(|e| ConfigError(format!("cannot read {}: {e}", p.display())))
+    } else {
+        Ok(arg.to_string())
+    }
+}
+
+fn parse_tuples<const K: usize>(
+    text: &str,
+    what: &str,
+    shape: &str,
+) -> Result<Vec<[f32; K]>, ConfigError> {
+    let mut out = Vec::new();
+    let items = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or(""))
+        .flat_map(|l| l.split(';'))
+        .map(str::trim)
+        .filter(|s| !s.is_empty());
+    for (i, item) in items.enumerate() {
+        let fields: Vec<&str> = item.split(',').map(str::trim).collect();
+        if fields.len() != K {
+            return err(format!(
+                "{what} {} `{item}` should be `{shape}` ({K} numbers)",
+                i + 1
+            ));
+        }
+        let mut v = [0.0f32; K];
+        for (slot, f) in v.iter_mut().zip(&fields) {
+            *slot = f.parse::<f32>().map_err(|_| {
+                ConfigError(format!("{what} {} `{item}`: `{f}` is not a number", i + 1))
+            })?;
+            if !slot.is_finite() {
+                return err(format!("{what} {} `{item}`: `{f}` is not finite", i + 1));
+            }
+        }
+        out.push(v);
+    }
+    if out.is_empty() {
+        return err(format!("no {what}s given (expected `{shape};{shape};...`)"));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip_through_toml() {
+        let c = SimConfig::default();
+        c.validate().unwrap();
+        let back = SimConfig::from_toml(&c.to_toml()).unwrap();
+        assert_eq!(c, back);
+    }
+
+    #[test]
+    fn partial_files_take_defaults_and_typos_are_errors() {
+        let c = SimConfig::from_toml("particles = 500\n[filter]\nresample_ess = 0.3\n").unwrap();
+        assert_eq!(c.particles, 500);
+        assert_eq!(c.filter.resample_ess, 0.3);
+        assert_eq!(c.landmarks, 40);
+        let e = SimConfig::from_toml("particels = 500\n").unwrap_err();
+        assert!(e.0.contains("particels"), "{e}");
+        let e = SimConfig::from_toml("[filter]\nresampler = \"magic\"\n").unwrap_err();
+        assert!(e.0.contains("magic"), "{e}");
+    }
+
+    #[test]
+    fn lists_parse_and_malformed_ones_are_named() {
+        assert_eq!(
+            parse_waypoints("1,2; 3.5,-4\n").unwrap(),
+            vec![[1.0, 2.0], [3.5, -4.0]]
+        );
+        assert_eq!(
+            parse_waypoints("# header\n1,2\n3,4 # comment\n").unwrap(),
+            vec![[1.0, 2.0], [3.0, 4.0]]
+        );
+        assert_eq!(parse_commands("1,0.5,10").unwrap(), vec![[1.0, 0.5, 10.0]]);
+        for bad in ["1", "1,2,3", "a,b", "1,NaN", "1,inf", "", ";;"] {
+            assert!(parse_waypoints(bad).is_err(), "{bad:?} accepted");
+        }
+        let e = parse_waypoints("1,2;3,x").unwrap_err();
+        assert!(e.0.contains("waypoint 2") && e.0.contains("`x`"), "{e}");
+        assert!(parse_commands("1,2").is_err());
+    }
+
+    #[test]
+    fn validation_names_each_bad_input() {
+        let cases: Vec<(&str, Box<dyn Fn(&mut SimConfig)>)> = vec![
+            (
+                "--particles must be at least 1",
+                Box::new(|c| c.particles = 0),
+            ),
+            (
+                "exceeds the simulator's capacity",
+                Box::new(|c| c.particles = MAX_PARTICLES + 1),
+            ),
+            ("empty map", Box::new(|c| c.landmarks = 0)),
+            (
+                "exceeds the map capacity",
+                Box::new(|c| c.landmarks = MAX_LANDMARKS + 1),
+            ),
+            ("--map-half", Box::new(|c| c.map_half = f32::NAN)),
+            ("--fov-deg", Box::new(|c| c.fov_deg = 0.0)),
+            ("--fov-deg", Box::new(|c| c.fov_deg = 400.0)),
+            (
+                "--bearing-noise-deg",
+                Box::new(|c| c.bearing_noise_deg = f32::NAN),
+            ),
+            ("--dt", Box::new(|c| c.dt = -0.1)),
+            ("--steps", Box::new(|c| c.steps = 0)),
+            ("--class-confusion", Box::new(|c| c.class_confusion = 1.5)),
+            ("--outlier-rate", Box::new(|c| c.outlier_rate = f32::NAN)),
+            ("world.slip_sigma", Box::new(|c| c.world.slip_sigma = -1.0)),
+            ("[robot]", Box::new(|c| c.robot.wheel_base_m = 0.0)),
+            ("[filter]", Box::new(|c| c.filter.resample_ess = 2.0)),
+            ("[driver]", Box::new(|c| c.driver.speed_mps = f32::INFINITY)),
+            ("needs --waypoints", Box::new(|c| c.mode = Mode::Chosen)),
+            (
+                "outside the map",
+                Box::new(|c| {
+                    c.mode = Mode::Chosen;
+                    c.waypoints = vec![[0.0, 0.0], [60.0, 0.0]];
+                }),
+            ),
+            ("needs --commands", Box::new(|c| c.mode = Mode::Specific)),
+            (
+                "negative duration",
+                Box::new(|c| {
+                    c.mode = Mode::Specific;
+                    c.commands = vec![[1.0, 0.0, -1.0]];
+                }),
+            ),
+            ("start", Box::new(|c| c.start = [f32::NAN, 0.0, 0.0])),
+        ];
+        for (want, mutate) in cases {
+            let mut c = SimConfig::default();
+            mutate(&mut c);
+            let e = c.validate().expect_err(want);
+            assert!(e.0.contains(want), "expected `{want}` in `{e}`");
+            assert!(!e.0.contains('\n'));
+        }
+    }
+}

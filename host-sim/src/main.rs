@@ -1,0 +1,256 @@
+//! `host-sim`: run the localization firmware against a simulated world.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use host_sim::config::{self, Correspondence, Mode, Obs, SimConfig};
+use host_sim::output::{self, Summary};
+use host_sim::sim;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Simulate a differential-drive robot localising itself on a map of
+/// coloured landmarks with the firmware's particle filter.
+///
+/// The world (true robot, map, encoders, bearing sensor) is simulated here;
+/// the filter and the control loop are the firmware's own code, linked
+/// in-process. Every run writes trace.csv, map.csv, config.toml,
+/// summary.json and the figures into --out.
+#[derive(Parser, Debug)]
+#[command(name = "host-sim", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one simulation in one of the seed's three modes.
+    #[command(subcommand)]
+    Run(RunMode),
+}
+
+#[derive(Subcommand, Debug)]
+enum RunMode {
+    /// Random waypoints from a seeded stream, for --steps steps.
+    ///
+    /// Example: host-sim run random --steps 600 --seed 3
+    Random(Common),
+    /// Through the given waypoints in order, stopping on the last.
+    ///
+    /// Example: host-sim run chosen --waypoints "10,0;10,10;-20,5"
+    Chosen {
+        /// Waypoints as "x,y;x,y;..." in metres, or a file with one "x,y"
+        /// per line ('#' starts a comment).
+        #[arg(long, value_name = "LIST|FILE")]
+        waypoints: Option<String>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Open-loop segments of speed, turn rate and duration.
+    ///
+    /// Example (the seed's circle): host-sim run specific --commands "1,0.2,31.4"
+    Specific {
+        /// Segments as "v,w,t;..." (m/s, rad/s, s), or a file with one
+        /// "v,w,t" per line.
+        #[arg(long, value_name = "LIST|FILE")]
+        commands: Option<String>,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum ObsArg {
+    /// One random landmark in view per step (the seed's method).
+    One,
+    /// Every landmark in view.
+    All,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum CorrArg {
+    /// Detections carry the landmark's id.
+    Known,
+    /// Detections carry only a colour; the filter associates by class.
+    Class,
+}
+
+/// Flags every mode takes. Unset flags come from --config, then defaults.
+#[derive(Args, Debug)]
+struct Common {
+    /// TOML file with any of these settings (keys as the flags, `-` as `_`)
+    /// and the [world], [robot], [filter], [driver] sections.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+    /// Seed of every random stream of the run [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Steps to run (random), or the most steps (chosen, specific) [default: 600].
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Particles [default: 1000; at most 131072].
+    #[arg(long)]
+    particles: Option<u32>,
+    /// Landmarks on the generated map [default: 40; at most 256].
+    #[arg(long)]
+    landmarks: Option<u32>,
+    /// Half the side of the square map, metres [default: 50].
+    #[arg(long, value_name = "M")]
+    map_half: Option<f32>,
+    /// Sensor field of view, degrees [default: 360].
+    #[arg(long, value_name = "DEG")]
+    fov_deg: Option<f32>,
+    /// Bearing noise standard deviation, degrees [default: 2].
+    #[arg(long, value_name = "DEG")]
+    bearing_noise_deg: Option<f32>,
+    /// Which landmarks the sensor reports per step [default: all].
+    #[arg(long, value_enum)]
+    obs: Option<ObsArg>,
+    /// Whether detections carry landmark ids [default: known].
+    #[arg(long, value_enum)]
+    correspondence: Option<CorrArg>,
+    /// Probability that the sensor reports a wrong colour [default: 0].
+    #[arg(long, value_name = "P")]
+    class_confusion: Option<f32>,
+    /// Probability per detection of an extra spurious one [default: 0].
+    #[arg(long, value_name = "P")]
+    outlier_rate: Option<f32>,
+    /// Control period, seconds [default: 0.1].
+    #[arg(long, value_name = "S")]
+    dt: Option<f32>,
+    /// No progress bar, even on a terminal.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl Common {
+    fn apply(&self, c: &mut SimConfig) {
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = self.$f { c.$f = v; } )* };
+        }
+        set!(
+            seed,
+            steps,
+            particles,
+            landmarks,
+            map_half,
+            fov_deg,
+            bearing_noise_deg
+        );
+        set!(class_confusion, outlier_rate, dt);
+        if let Some(o) = self.obs {
+            c.obs = match o {
+                ObsArg::One => Obs::One,
+                ObsArg::All => Obs::All,
+            };
+        }
+        if let Some(k) = self.correspondence {
+            c.correspondence = match k {
+                CorrArg::Known => Correspondence::Known,
+                CorrArg::Class => Correspondence::Class,
+            };
+        }
+    }
+}
+
+fn configure(mode: &RunMode) -> Result<(SimConfig, &Common), config::ConfigError> {
+    let (m, common) = match mode {
+        RunMode::Random(c) => (Mode::Random, c),
+        RunMode::Chosen { common, .. } => (Mode::Chosen, common),
+        RunMode::Specific { common, .. } => (Mode::Specific, common),
+    };
+    let mut cfg = match &common.config {
+        Some(p) => SimConfig::from_file(p)?,
+        None => SimConfig::default(),
+    };
+    cfg.mode = m;
+    common.apply(&mut cfg);
+    match mode {
+        RunMode::Chosen {
+            waypoints: Some(w), ..
+        } => cfg.waypoints = config::parse_waypoints(&config::list_argument(w)?)?,
+        RunMode::Specific {
+            commands: Some(c), ..
+        } => cfg.commands = config::parse_commands(&config::list_argument(c)?)?,
+        _ => {}
+    }
+    cfg.validate()?;
+    Ok((cfg, common))
+}
+
+fn run(mode: &RunMode) -> Result<String, String> {
+    let (cfg, common) = configure(mode).map_err(|e| e.to_string())?;
+    let total = cfg.planned_steps();
+    let bar = (!common.quiet && std::io::stderr().is_terminal() && total >= 200).then(|| {
+        let b = indicatif::ProgressBar::new(u64::from(total));
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {elapsed_precise} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b
+    });
+    let mut tick = |k: u32, _n: u32| {
+        if let Some(b) = &bar {
+            b.set_position(u64::from(k));
+        }
+    };
+    let rec = sim::run(&cfg, &mut tick).map_err(|e| e.to_string())?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let completed = match cfg.mode {
+        Mode::Random => true,
+        _ => rec.steps.len() < total as usize || total == cfg.planned_steps(),
+    };
+    let summary = Summary::of(&rec, &cfg, completed);
+    output::write_all(&common.out, &rec, &cfg, &summary)
+        .map_err(|e| format!("cannot write outputs to {}: {e}", common.out.display()))?;
+    Ok(summary.one_line(&common.out))
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion)
+                || e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            {
+                let _ = e.print();
+                return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    ExitCode::from(2)
+                } else {
+                    ExitCode::SUCCESS
+                };
+            }
+            // One line: the problem and, where clap has them, the choices.
+            let text = e.render().to_string();
+            let line: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more"))
+                .collect();
+            eprintln!("host-sim: {}", line.join(" ").trim_start_matches("error: "));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match &cli.command {
+        Command::Run(mode) => run(mode),
+    };
+    match result {
+        Ok(line) => {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("host-sim: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,203 @@
+//! What a run writes: `trace.csv`, `map.csv`, `config.toml`,
+//! `summary.json` and the figures.
+
+use crate::config::SimConfig;
+use crate::record::RunRecord;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// Position error under which a step counts as converged, metres.
+pub const CONVERGED_M: f32 = 1.0;
+
+/// The run's `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// `random`, `chosen` or `specific`.
+    pub mode: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Steps run.
+    pub steps: u32,
+    /// Particles.
+    pub particles: u32,
+    /// Landmarks on the map.
+    pub landmarks: u32,
+    /// `one` or `all`.
+    pub obs: String,
+    /// `known` or `class`.
+    pub correspondence: String,
+    /// Where the firmware ran (`sil`: in-process).
+    pub target: String,
+    /// First step from which the position error stays below 1 m to the end.
+    pub converged_step: Option<u32>,
+    /// Position RMSE from `converged_step` on, metres.
+    pub position_rmse_m: Option<f64>,
+    /// Heading RMSE from `converged_step` on, degrees.
+    pub heading_rmse_deg: Option<f64>,
+    /// Position error at the last step, metres.
+    pub final_position_error_m: f64,
+    /// Heading error at the last step, degrees.
+    pub final_heading_error_deg: f64,
+    /// Mean wall time of one firmware step on this host, microseconds.
+    pub mean_step_us: f64,
+    /// Whether the plan finished (chosen and specific modes).
+    pub plan_completed: bool,
+    /// Mean detections per step.
+    pub mean_detections: f64,
+    /// Steps whose update needed progressive correction.
+    pub tempered_steps: u32,
+    /// Steps that resampled.
+    pub resampled_steps: u32,
+}
+
+impl Summary {
+    /// Computes the summary of a run.
+    pub fn of(rec: &RunRecord, cfg: &SimConfig, plan_completed: bool) -> Summary {
+        let steps = &rec.steps;
+        let converged_idx = {
+            // Last index whose error is at or above the threshold.
+            match steps
+                .iter()
+                .rposition(|s| !(s.position_error_m < CONVERGED_M))
+            {
+                None if !steps.is_empty() => Some(0),
+                None => None,
+                Some(i) if i + 1 < steps.len() => Some(i + 1),
+                Some(_) => None,
+            }
+        };
+        let rmse = |from: usize, f: &dyn Fn(&crate::record::StepRecord) -> f64| {
+            let tail = &steps[from..];
+            (tail.iter().map(|s| f(s).powi(2)).sum::<f64>() / tail.len() as f64).sqrt()
+        };
+        let last = steps.last();
+        Summary {
+            mode: rec.mode.clone(),
+            seed: rec.seed,
+            steps: steps.len() as u32,
+            particles: cfg.particles,
+            landmarks: cfg.landmarks,
+            obs: format!("{:?}", cfg.obs).to_lowercase(),
+            correspondence: format!("{:?}", cfg.correspondence).to_lowercase(),
+            target: "sil".into(),
+            converged_step: converged_idx.map(|i| steps[i].step),
+            position_rmse_m: converged_idx.map(|i| rmse(i, &|s| f64::from(s.position_error_m))),
+            heading_rmse_deg: converged_idx
+                .map(|i| rmse(i, &|s| f64::from(s.heading_error_rad).to_degrees())),
+            final_position_error_m: last.map_or(f64::NAN, |s| f64::from(s.position_error_m)),
+            final_heading_error_deg: last
+                .map_or(f64::NAN, |s| f64::from(s.heading_error_rad).to_degrees()),
+            mean_step_us: steps.iter().map(|s| s.step_us).sum::<f64>() / steps.len().max(1) as f64,
+            plan_completed,
+            mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
+                / steps.len().max(1) as f64,
+            tempered_steps: steps.iter().filter(|s| s.stages > 0).count() as u32,
+            resampled_steps: steps.iter().filter(|s| s.resampled).count() as u32,
+        }
+    }
+
+    /// The one-line account printed at the end of a run.
+    pub fn one_line(&self, out: &Path) -> String {
+        let conv = match (
+            self.converged_step,
+            self.position_rmse_m,
+            self.heading_rmse_deg,
+        ) {
+            (Some(k), Some(p), Some(h)) => {
+                format!("converged at step {k}, RMSE {p:.3} m / {h:.2}°")
+            }
+            _ => "did not converge".to_string(),
+        };
+        format!(
+            "{} seed {}: {} steps, {}; final error {:.3} m / {:.2}°; {:.1} µs/step; wrote {}",
+            self.mode,
+            self.seed,
+            self.steps,
+            conv,
+            self.final_position_error_m,
+            self.final_heading_error_deg,
+            self.mean_step_us,
+            out.display()
+        )
+    }
+}
+
+/// The trace CSV: one row per step. Floats are written in Rust's shortest
+/// round-trip form, so identical runs give identical bytes.
+pub fn trace_csv(rec: &RunRecord) -> String {
+    let mut s = String::from(
+        "step,t_s,true_x,true_y,true_theta,odom_x,odom_y,odom_theta,est_x,est_y,est_theta,\
+         position_error_m,heading_error_deg,n_eff,detections,est_sigma_x,est_sigma_y,\
+         est_sigma_theta,stages,resampled\n",
+    );
+    for r in &rec.steps {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.step,
+            r.t_s as f32,
+            r.truth.x,
+            r.truth.y,
+            r.truth.theta,
+            r.odometry.x,
+            r.odometry.y,
+            r.odometry.theta,
+            r.estimate.x,
+            r.estimate.y,
+            r.estimate.theta,
+            r.position_error_m,
+            r.heading_error_rad.to_degrees(),
+            r.n_eff,
+            r.detections.len(),
+            r.cov[0].max(0.0).sqrt(),
+            r.cov[3].max(0.0).sqrt(),
+            r.cov[5].max(0.0).sqrt(),
+            r.stages,
+            u8::from(r.resampled),
+        );
+    }
+    s
+}
+
+/// The map CSV: `id,x,y,class`.
+pub fn map_csv(rec: &RunRecord) -> String {
+    let mut s = String::from("id,x,y,class\n");
+    for l in &rec.landmarks {
+        let _ = writeln!(s, "{},{},{},{}", l.id, l.x, l.y, l.class.name());
+    }
+    s
+}
+
+/// Writes every output of a run into `dir` and returns the paths written.
+pub fn write_all(
+    dir: &Path,
+    rec: &RunRecord,
+    cfg: &SimConfig,
+    summary: &Summary,
+) -> io::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let mut written = Vec::new();
+    let mut put = |name: &str, text: &str| -> io::Result<()> {
+        let p = dir.join(name);
+        std::fs::write(&p, text)?;
+        written.push(p);
+        Ok(())
+    };
+    put("trace.csv", &trace_csv(rec))?;
+    put("map.csv", &map_csv(rec))?;
+    put(
+        "config.toml",
+        &format!(
+            "# host-sim configuration of this run; rerun with --config {}/config.toml\n{}",
+            dir.display(),
+            cfg.to_toml()
+        ),
+    )?;
+    let json = serde_json::to_string_pretty(summary).map_err(io::Error::other)?;
+    put("summary.json", &(json + "\n"))?;
+    let figs = crate::plots::render_all(rec, dir).map_err(io::Error::other)?;
+    written.extend(figs);
+    Ok(written)
+}

@@ -1,0 +1,400 @@
+//! The simulated world: the true robot, the generated map, and the
+//! simulated encoders, bearing sensor and motors behind the firmware's
+//! hardware traits.
+//!
+//! The world computes in `f64` and exact arc kinematics; the firmware sees
+//! only what real hardware would give it: integer encoder counts and noisy
+//! bearings. Each concern draws from its own seeded stream (map, motion,
+//! sensor), so changing, say, the sensor noise does not change the map.
+
+use crate::config::{Correspondence, Obs, SimConfig};
+use crate::record::DetectionRecord;
+use core::convert::Infallible;
+use firmware::hal::{
+    BearingSensor, Detection, Detections, EncoderCounts, ErrorType, Motors, WheelEncoders,
+    WheelSpeeds,
+};
+use firmware::map::{Bounds, Class, Landmark};
+use firmware::model::{DiffDrive, Pose};
+use firmware::sampling;
+use rand_core::SeedableRng;
+use rand_xorshift::XorShiftRng;
+use std::f64::consts::PI;
+
+/// Stream identifiers mixed into the run seed, one per concern.
+const MAP_STREAM: u64 = 0x6d61_7000;
+const MOTION_STREAM: u64 = 0x6d6f_7400;
+const SENSOR_STREAM: u64 = 0x7365_6e00;
+
+/// A seed for one concern of a run.
+pub fn stream_seed(seed: u64, stream: u64) -> u64 {
+    // SplitMix64 finaliser: nearby run seeds give unrelated streams.
+    let mut z = seed ^ stream;
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Generates the seed's map: `n` landmarks uniformly over the square of
+/// half-side `half`, each a random colour, ids `0..n`.
+pub fn generate_map(seed: u64, n: u32, half: f32) -> Vec<Landmark> {
+    let mut rng = XorShiftRng::seed_from_u64(stream_seed(seed, MAP_STREAM));
+    (0..n)
+        .map(|i| {
+            let x = sampling::uniform_in(&mut rng, -half, half);
+            let y = sampling::uniform_in(&mut rng, -half, half);
+            let class = Class::ALL[sampling::index(&mut rng, Class::COUNT)];
+            Landmark::new(i as u16, x, y, class)
+        })
+        .collect()
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a < -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// The world: true state and the sensors' models.
+#[derive(Clone, Debug)]
+pub struct World {
+    robot: DiffDrive,
+    landmarks: Vec<Landmark>,
+    bounds: Bounds,
+    // True pose, f64.
+    x: f64,
+    y: f64,
+    theta: f64,
+    // Cumulative wheel rotation seen by the encoders, in ticks (fractional).
+    enc: [f64; 2],
+    motion_rng: XorShiftRng,
+    sensor_rng: XorShiftRng,
+    cfg: SensorModel,
+    noise: crate::config::WorldNoise,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct SensorModel {
+    sigma_rad: f32,
+    fov_half_rad: f64,
+    obs: Obs,
+    correspondence: Correspondence,
+    class_confusion: f32,
+    outlier_rate: f32,
+}
+
+impl World {
+    /// The world of a configuration, with its generated map.
+    pub fn new(cfg: &SimConfig) -> Self {
+        let landmarks = generate_map(cfg.seed, cfg.landmarks, cfg.map_half);
+        World {
+            robot: cfg.robot,
+            landmarks,
+            bounds: Bounds::square(cfg.map_half),
+            x: f64::from(cfg.start[0]),
+            y: f64::from(cfg.start[1]),
+            theta: wrap(f64::from(cfg.start[2])),
+            enc: [0.0, 0.0],
+            motion_rng: XorShiftRng::seed_from_u64(stream_seed(cfg.seed, MOTION_STREAM)),
+            sensor_rng: XorShiftRng::seed_from_u64(stream_seed(cfg.seed, SENSOR_STREAM)),
+            cfg: SensorModel {
+                sigma_rad: cfg.bearing_noise_deg.to_radians(),
+                fov_half_rad: f64::from(0.5 * cfg.fov_deg).to_radians(),
+                obs: cfg.obs,
+                correspondence: cfg.correspondence,
+                class_confusion: cfg.class_confusion,
+                outlier_rate: cfg.outlier_rate,
+            },
+            noise: cfg.world,
+        }
+    }
+
+    /// The landmarks.
+    pub fn landmarks(&self) -> &[Landmark] {
+        &self.landmarks
+    }
+
+    /// The map bounds.
+    pub fn bounds(&self) -> Bounds {
+        self.bounds
+    }
+
+    /// The true pose.
+    pub fn truth(&self) -> Pose {
+        Pose {
+            x: self.x as f32,
+            y: self.y as f32,
+            theta: wrap(self.theta) as f32,
+        }
+    }
+
+    /// Moves the robot to a pose (a kidnapping: the encoders see nothing).
+    pub fn teleport(&mut self, pose: Pose) {
+        self.x = f64::from(pose.x);
+        self.y = f64::from(pose.y);
+        self.theta = wrap(f64::from(pose.theta));
+    }
+
+    /// What the encoders read now (cumulative ticks, wrapping in `i32`).
+    pub fn encoder_counts(&self) -> EncoderCounts {
+        let to_i32 = |t: f64| (t.round() as i64) as i32;
+        EncoderCounts {
+            left: to_i32(self.enc[0]),
+            right: to_i32(self.enc[1]),
+        }
+    }
+
+    /// Drives the robot for `dt_s` at the wheel set-points: the actuators
+    /// realise them with noise, the encoders count the wheels' rotation
+    /// (with miscounts), and the ground travel differs by slip.
+    pub fn apply(&mut self, wheels: WheelSpeeds, dt_s: f32) {
+        let dt = f64::from(dt_s);
+        let mpt = f64::from(self.robot.metres_per_tick());
+        let mut ground = [0.0f64; 2];
+        for (i, set) in [wheels.left_mps, wheels.right_mps].into_iter().enumerate() {
+            let set = if set.is_finite() { f64::from(set) } else { 0.0 };
+            let act = 1.0
+                + f64::from(sampling::gaussian(
+                    &mut self.motion_rng,
+                    self.noise.actuator_sigma,
+                ));
+            let rotation = set * dt * act;
+            let slip = 1.0
+                + f64::from(sampling::gaussian(
+                    &mut self.motion_rng,
+                    self.noise.slip_sigma,
+                ));
+            ground[i] = rotation * slip;
+            let miscount = if rotation != 0.0 {
+                f64::from(sampling::gaussian(
+                    &mut self.motion_rng,
+                    self.noise.tick_sigma,
+                ))
+            } else {
+                0.0
+            };
+            self.enc[i] += rotation / mpt + miscount;
+        }
+        let b = f64::from(self.robot.wheel_base_m);
+        let ds = 0.5 * (ground[0] + ground[1]);
+        let dth = (ground[1] - ground[0]) / b;
+        if dth.abs() < 1e-12 {
+            self.x += ds * self.theta.cos();
+            self.y += ds * self.theta.sin();
+        } else {
+            let r = ds / dth;
+            self.x += r * ((self.theta + dth).sin() - self.theta.sin());
+            self.y -= r * ((self.theta + dth).cos() - self.theta.cos());
+        }
+        self.theta = wrap(self.theta + dth);
+    }
+
+    /// The bearing sensor's reading at the true pose: fills `out` (at most
+    /// its capacity, the first in id order) and returns records of what was
+    /// reported with the truth beside it.
+    pub fn sense(&mut self, out: &mut Detections) -> Vec<DetectionRecord> {
+        out.clear();
+        let m = self.cfg;
+        let in_view: Vec<(usize, f64)> = self
+            .landmarks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let b = wrap((f64::from(l.y) - self.y).atan2(f64::from(l.x) - self.x) - self.theta);
+                (b.abs() <= m.fov_half_rad).then_some((i, b))
+            })
+            .collect();
+        let chosen: Vec<(usize, f64)> = match m.obs {
+            Obs::All => in_view,
+            Obs::One if in_view.is_empty() => Vec::new(),
+            Obs::One => vec![in_view[sampling::index(&mut self.sensor_rng, in_view.len())]],
+        };
+        let mut records = Vec::with_capacity(chosen.len());
+        let fov = m.fov_half_rad.min(PI) as f32;
+        for (i, b) in chosen {
+            let lm = self.landmarks[i];
+            let noisy = wrap(b + f64::from(sampling::gaussian(&mut self.sensor_rng, m.sigma_rad)));
+            // Noise cannot push a detection outside the field of view.
+            let bearing = (noisy as f32).clamp(-fov, fov);
+            let class = self.maybe_confuse(lm.class);
+            let id = (m.correspondence == Correspondence::Known).then_some(lm.id);
+            records.push(DetectionRecord {
+                bearing_rad: bearing,
+                class,
+                landmark_id: id,
+                true_bearing_rad: b as f32,
+            });
+            if m.outlier_rate > 0.0 && sampling::uniform(&mut self.sensor_rng) < m.outlier_rate {
+                let bearing = sampling::uniform_in(&mut self.sensor_rng, -fov, fov);
+                let class = Class::ALL[sampling::index(&mut self.sensor_rng, Class::COUNT)];
+                let id = (m.correspondence == Correspondence::Known).then(|| {
+                    self.landmarks[sampling::index(&mut self.sensor_rng, self.landmarks.len())].id
+                });
+                records.push(DetectionRecord {
+                    bearing_rad: bearing,
+                    class,
+                    landmark_id: id,
+                    true_bearing_rad: f32::NAN,
+                });
+            }
+        }
+        records.truncate(out.capacity());
+        for r in &records {
+            // Cannot fail: truncated to the capacity above.
+            let _ = out.push(Detection {
+                bearing_rad: r.bearing_rad,
+                class: r.class,
+                landmark_id: r.landmark_id,
+            });
+        }
+        records
+    }
+
+    fn maybe_confuse(&mut self, class: Class) -> Class {
+        if self.cfg.class_confusion > 0.0
+            && sampling::uniform(&mut self.sensor_rng) < self.cfg.class_confusion
+        {
+            // One of the other classes, uniformly.
+            let k = 1 + sampling::index(&mut self.sensor_rng, Class::COUNT - 1);
+            Class::ALL[(class.code() as usize + k) % Class::COUNT]
+        } else {
+            class
+        }
+    }
+}
+
+/// Simulated encoders: report the counts the world gave them for this step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SimEncoders(pub EncoderCounts);
+
+impl ErrorType for SimEncoders {
+    type Error = Infallible;
+}
+
+impl WheelEncoders for SimEncoders {
+    fn read_counts(&mut self) -> Result<EncoderCounts, Infallible> {
+        Ok(self.0)
+    }
+}
+
+/// Simulated bearing sensor: reports the detections the world made for this
+/// step.
+#[derive(Clone, Debug, Default)]
+pub struct SimSensor(pub Detections);
+
+impl ErrorType for SimSensor {
+    type Error = Infallible;
+}
+
+impl BearingSensor for SimSensor {
+    fn read_detections(&mut self, out: &mut Detections) -> Result<(), Infallible> {
+        out.clone_from(&self.0);
+        Ok(())
+    }
+}
+
+/// Simulated motors: keep the last set-point for the world to apply.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SimMotors(pub WheelSpeeds);
+
+impl ErrorType for SimMotors {
+    type Error = Infallible;
+}
+
+impl Motors for SimMotors {
+    fn set_wheel_speeds(&mut self, speeds: WheelSpeeds) -> Result<(), Infallible> {
+        self.0 = speeds;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn map_is_seeded_and_inside_bounds() {
+        let a = generate_map(3, 40, 50.0);
+        assert_eq!(a, generate_map(3, 40, 50.0));
+        assert_ne!(a, generate_map(4, 40, 50.0));
+        assert!(a.iter().all(|l| l.x.abs() <= 50.0 && l.y.abs() <= 50.0));
+        let classes: std::collections::HashSet<_> = a.iter().map(|l| l.class).collect();
+        assert_eq!(classes.len(), 3);
+    }
+
+    #[test]
+    fn noiseless_encoders_track_the_truth() {
+        let cfg = SimConfig {
+            world: crate::config::WorldNoise {
+                actuator_sigma: 0.0,
+                slip_sigma: 0.0,
+                tick_sigma: 0.0,
+            },
+            ..SimConfig::default()
+        };
+        let mut w = World::new(&cfg);
+        for _ in 0..100 {
+            w.apply(
+                WheelSpeeds {
+                    left_mps: 1.0,
+                    right_mps: 1.0,
+                },
+                0.1,
+            );
+        }
+        let t = w.truth();
+        assert!((t.x - 10.0).abs() < 1e-4 && t.y.abs() < 1e-6, "{t:?}");
+        let c = w.encoder_counts();
+        let expect = cfg.robot.ticks_for_distance(10.0);
+        assert!((c.left - expect).abs() <= 1 && c.left == c.right);
+    }
+
+    #[test]
+    fn sensor_respects_field_of_view_and_obs_one() {
+        let cfg = SimConfig {
+            fov_deg: 60.0,
+            bearing_noise_deg: 0.0,
+            ..SimConfig::default()
+        };
+        let mut w = World::new(&cfg);
+        let mut out = Detections::new();
+        let recs = w.sense(&mut out);
+        assert!(!recs.is_empty() && recs.len() < 40);
+        assert!(recs
+            .iter()
+            .all(|r| r.bearing_rad.abs() <= 30f32.to_radians() + 1e-6));
+        assert_eq!(out.len(), recs.len());
+        let one = SimConfig {
+            obs: Obs::One,
+            ..SimConfig::default()
+        };
+        let mut w = World::new(&one);
+        assert_eq!(w.sense(&mut out).len(), 1);
+        assert_eq!(out.len(), 1);
+    }
+
+    #[test]
+    fn class_confusion_changes_classes_at_the_given_rate() {
+        let cfg = SimConfig {
+            class_confusion: 0.3,
+            ..SimConfig::default()
+        };
+        let mut w = World::new(&cfg);
+        let mut out = Detections::new();
+        let (mut wrong, mut total) = (0, 0);
+        for _ in 0..200 {
+            for r in w.sense(&mut out) {
+                let id = r.landmark_id.unwrap();
+                total += 1;
+                wrong += usize::from(w.landmarks()[usize::from(id)].class != r.class);
+            }
+        }
+        let rate = wrong as f64 / total as f64;
+        assert!((rate - 0.3).abs() < 0.02, "{rate}");
+    }
+}
