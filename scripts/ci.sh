@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it. Installs what it needs (Rust targets,
+# qemu-system-arm) when missing; safe to run again.
+#
+#   scripts/ci.sh            everything
+#   scripts/ci.sh --quick    skip the QEMU board build and HIL tests
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+quick=0
+[ "${1:-}" = "--quick" ] && quick=1
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain: targets and components"
+for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+  rustup target list --installed | grep -qx "$t" || rustup target add "$t"
+done
+for c in rustfmt clippy; do
+  rustup component list --installed | grep -q "^$c" || rustup component add "$c"
+done
+if [ "$quick" = 0 ]; then
+  scripts/ensure-qemu.sh
+fi
+
+step "format"
+cargo fmt --all --check
+
+step "clippy (warnings denied)"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "rustdoc (warnings denied)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+step "cross-compile the no_std crates"
+for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+  cargo build --locked -p firmware -p hil-protocol --target "$t"
+  cargo build --locked -p firmware --target "$t" --features defmt,micromath
+done
+
+if [ "$quick" = 0 ] && [ -d firmware/boards/qemu-mps2-an386 ]; then
+  step "board firmware: qemu-mps2-an386 (release, warnings denied)"
+  (cd firmware/boards/qemu-mps2-an386 && cargo fmt --check && \
+    cargo clippy --release --locked -- -D warnings && cargo build --release --locked)
+fi
+
+step "tests"
+if [ "$quick" = 1 ]; then
+  HOST_SIM_SKIP_QEMU=1 cargo test --workspace --locked
+else
+  cargo test --workspace --locked
+fi
