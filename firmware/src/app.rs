@@ -52,6 +52,7 @@ use crate::filter::{Estimate, FilterConfig, FilterError, ParticleFilter, UpdateR
 use crate::hal::{
     BearingSensor, Detections, Error as _, ErrorKind, Motors, WheelEncoders, WheelSpeeds,
 };
+use crate::macros::core_log;
 use crate::map::{Bounds, Map, MapError};
 use crate::model::{BodyCommand, DiffDrive, ModelError, Motion, Odometry, Pose};
 use rand_core::SeedableRng;
@@ -394,7 +395,9 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             Ok(()) => None,
             Err(e) => {
                 self.detections.clear();
-                Some(e.kind())
+                let kind = e.kind();
+                core_log!(warn, "step {}: sensor error {}", self.steps + 1, kind);
+                Some(kind)
             }
         };
         // Cannot fail: the filter was initialised by reset().
@@ -402,6 +405,9 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             .filter
             .update(&self.detections, &self.map, &mut self.rng)
             .unwrap_or_default();
+        if update.reinitialised {
+            core_log!(warn, "step {}: every weight collapsed; reinitialised", self.steps + 1);
+        }
         let estimate = self.filter.estimate();
 
         let confident = estimate.position_sigma() < self.config.confident_position_m

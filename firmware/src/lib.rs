@@ -49,6 +49,8 @@
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+mod macros;
+
 pub mod app;
 pub mod driver;
 pub mod filter;
