@@ -124,6 +124,9 @@ pub struct SimConfig {
     pub outlier_rate: f32,
     /// Control period, seconds.
     pub dt: f32,
+    /// Teleport the true robot to a random pose before this step (a
+    /// kidnapping the firmware is not told about); none if absent.
+    pub kidnap_at: Option<u32>,
     /// The robot's true (and odometry's) start pose `[x, y, θ]`, metres and
     /// radians.
     pub start: [f32; 3],
@@ -162,6 +165,7 @@ impl Default for SimConfig {
             class_confusion: 0.0,
             outlier_rate: 0.0,
             dt: 0.1,
+            kidnap_at: None,
             start: [0.0, 0.0, 0.0],
             waypoints: Vec::new(),
             commands: Vec::new(),
@@ -271,6 +275,14 @@ impl SimConfig {
         }
         if self.steps == 0 {
             return err("--steps must be at least 1");
+        }
+        if let Some(k) = self.kidnap_at {
+            if k == 0 || k > self.steps {
+                return err(format!(
+                    "--kidnap-at {k} must be a step of the run (1 to {})",
+                    self.steps
+                ));
+            }
         }
         if self.start.iter().any(|v| !v.is_finite()) {
             return err("start pose must be finite");
@@ -528,6 +540,7 @@ mod tests {
             ),
             ("--dt", Box::new(|c| c.dt = -0.1)),
             ("--steps", Box::new(|c| c.steps = 0)),
+            ("--kidnap-at", Box::new(|c| c.kidnap_at = Some(601))),
             ("--class-confusion", Box::new(|c| c.class_confusion = 1.5)),
             ("--outlier-rate", Box::new(|c| c.outlier_rate = f32::NAN)),
             ("world.slip_sigma", Box::new(|c| c.world.slip_sigma = -1.0)),

@@ -121,6 +121,9 @@ struct Common {
     /// Control period, seconds [default: 0.1].
     #[arg(long, value_name = "S")]
     dt: Option<f32>,
+    /// Teleport the true robot to a random pose before this step.
+    #[arg(long, value_name = "STEP")]
+    kidnap_at: Option<u32>,
     /// No progress bar, even on a terminal.
     #[arg(long)]
     quiet: bool,
@@ -141,6 +144,9 @@ impl Common {
             bearing_noise_deg
         );
         set!(class_confusion, outlier_rate, dt);
+        if self.kidnap_at.is_some() {
+            c.kidnap_at = self.kidnap_at;
+        }
         if let Some(o) = self.obs {
             c.obs = match o {
                 ObsArg::One => Obs::One,

@@ -141,6 +141,9 @@ fn run_n<const N: usize>(cfg: &SimConfig, on_step: OnStep<'_>) -> Result<RunReco
     let mut motors = SimMotors::default();
     let mut sensor = SimSensor::default();
     for k in 1..=total {
+        if cfg.kidnap_at == Some(k) {
+            world.kidnap();
+        }
         let truth = world.truth();
         let mut encoders = SimEncoders(world.encoder_counts());
         let detections = world.sense(&mut sensor.0);

@@ -133,6 +133,28 @@ impl World {
         }
     }
 
+    /// Moves the robot to a random pose inside the map, at least a fifth of
+    /// the map's side away from where it is (a kidnapping: the encoders see
+    /// nothing). Returns the new pose.
+    pub fn kidnap(&mut self) -> Pose {
+        let b = self.bounds;
+        let min_jump = 0.2 * f64::from(b.width());
+        loop {
+            let x = sampling::uniform_in(&mut self.motion_rng, 0.9 * b.min_x, 0.9 * b.max_x);
+            let y = sampling::uniform_in(&mut self.motion_rng, 0.9 * b.min_y, 0.9 * b.max_y);
+            let th = sampling::uniform_in(
+                &mut self.motion_rng,
+                -core::f32::consts::PI,
+                core::f32::consts::PI,
+            );
+            if (f64::from(x) - self.x).hypot(f64::from(y) - self.y) >= min_jump {
+                let p = Pose::new(x, y, th);
+                self.teleport(p);
+                return p;
+            }
+        }
+    }
+
     /// Moves the robot to a pose (a kidnapping: the encoders see nothing).
     pub fn teleport(&mut self, pose: Pose) {
         self.x = f64::from(pose.x);
