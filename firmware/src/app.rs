@@ -406,7 +406,11 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             .update(&self.detections, &self.map, &mut self.rng)
             .unwrap_or_default();
         if update.reinitialised {
-            core_log!(warn, "step {}: every weight collapsed; reinitialised", self.steps + 1);
+            core_log!(
+                warn,
+                "step {}: every weight collapsed; reinitialised",
+                self.steps + 1
+            );
         }
         let estimate = self.filter.estimate();
 

@@ -107,6 +107,110 @@ pub struct FilterConfig {
     pub max_stages: u8,
     /// Roughening kernel width as a multiple of Silverman's bandwidth.
     pub roughening: f32,
+    /// Probability that the sensor reports a wrong class; class association
+    /// then weighs every landmark by how likely its class is to be reported
+    /// as the one seen (0: only same-class landmarks are considered).
+    pub class_confusion: f32,
+    /// Augmented MCL: recovery from a lost track (kidnapping).
+    pub recovery: Recovery,
+    /// KLD-sampling: adapt the particle count at each resampling.
+    pub kld: Kld,
+}
+
+/// Augmented MCL (Thrun et al., *Probabilistic Robotics*, table 8.3): a
+/// short- and a long-term average of the measurement likelihood; when the
+/// short-term one falls below `ratio ×` the long-term one, a fraction
+/// `1 − w_fast / (ratio · w_slow)` of the particles is replaced by uniformly
+/// random poses before the update.
+///
+/// The likelihood averaged is the per-detection one (the geometric mean over
+/// the step's detections), and the averages forget per *detection*: an
+/// update with `D` detections moves them by `1 − (1 − α)^D`. So a sensor
+/// that sees one landmark a step (whose single likelihood swings widely)
+/// averages over as many detections as one that sees forty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Recovery {
+    /// Smoothing of the long-term average, per detection, in (0, 1].
+    pub alpha_slow: f32,
+    /// Smoothing of the short-term average, per detection, in (0, 1], at
+    /// least `alpha_slow`.
+    pub alpha_fast: f32,
+    /// Inject only when `w_fast < ratio · w_slow`; 0 disables injection.
+    pub ratio: f32,
+    /// Largest fraction of the particles injected in one update.
+    pub max_fraction: f32,
+}
+
+impl Default for Recovery {
+    fn default() -> Self {
+        Recovery {
+            alpha_slow: 0.000_25,
+            alpha_fast: 0.005,
+            ratio: 0.5,
+            max_fraction: 1.0,
+        }
+    }
+}
+
+/// KLD-sampling (Fox 2003): after each resampling the particle count is the
+/// number that bounds, with probability `1 − δ` (`z` its upper quantile),
+/// the Kullback–Leibler divergence between the sampled and true posterior
+/// by `epsilon`, given the number `k` of occupied bins over (x, y, θ):
+/// `n = (k−1)/(2ε) · (1 − 2/(9(k−1)) + √(2/(9(k−1)))·z)³`, within
+/// `[min_particles, max_particles]` and the capacity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Kld {
+    /// Whether the count adapts (off: it stays as initialised).
+    pub enabled: bool,
+    /// The KL-divergence bound ε.
+    pub epsilon: f32,
+    /// Upper standard-normal quantile of `1 − δ` (2.326 for δ = 0.01).
+    pub z: f32,
+    /// Bin size in x and y, metres.
+    pub bin_xy_m: f32,
+    /// Bin size in heading, radians.
+    pub bin_theta_rad: f32,
+    /// Fewest particles.
+    pub min_particles: u32,
+    /// Most particles (also capped by the capacity).
+    pub max_particles: u32,
+}
+
+impl Default for Kld {
+    fn default() -> Self {
+        Kld {
+            enabled: false,
+            epsilon: 0.05,
+            z: 2.326,
+            bin_xy_m: 0.25,
+            bin_theta_rad: 5.0 * PI / 180.0,
+            min_particles: 200,
+            max_particles: 5000,
+        }
+    }
+}
+
+/// Occupied KLD bins are counted in a set of this many entries; past it the
+/// count saturates (and the particle count goes to its maximum).
+pub const KLD_BINS: usize = 1024;
+
+impl Kld {
+    /// The particle count for `k` occupied bins (before clamping).
+    pub fn bound(&self, k: usize) -> f32 {
+        if k < 2 {
+            return 0.0;
+        }
+        let km1 = (k - 1) as f32;
+        let a = 2.0 / (9.0 * km1);
+        let t = 1.0 - a + math::sqrt(a) * self.z;
+        km1 / (2.0 * self.epsilon) * t * t * t
+    }
 }
 
 impl Default for FilterConfig {
@@ -123,6 +227,9 @@ impl Default for FilterConfig {
             stage_ess: 0.5,
             max_stages: 8,
             roughening: 1.0,
+            class_confusion: 0.0,
+            recovery: Recovery::default(),
+            kld: Kld::default(),
         }
     }
 }
@@ -154,6 +261,31 @@ impl FilterConfig {
         }
         if !(self.roughening.is_finite() && self.roughening >= 0.0) {
             return Err(FilterError::InvalidConfig("roughening"));
+        }
+        if !(self.class_confusion.is_finite() && (0.0..1.0).contains(&self.class_confusion)) {
+            return Err(FilterError::InvalidConfig("class_confusion"));
+        }
+        let r = &self.recovery;
+        let unit = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0;
+        if !(unit(r.alpha_slow) && unit(r.alpha_fast) && r.alpha_fast >= r.alpha_slow) {
+            return Err(FilterError::InvalidConfig("recovery.alpha_slow/alpha_fast"));
+        }
+        if !(frac(r.ratio) && frac(r.max_fraction)) {
+            return Err(FilterError::InvalidConfig("recovery.ratio/max_fraction"));
+        }
+        let k = &self.kld;
+        if !(k.epsilon.is_finite() && k.epsilon > 0.0 && k.z.is_finite() && k.z >= 0.0) {
+            return Err(FilterError::InvalidConfig("kld.epsilon/z"));
+        }
+        if !(k.bin_xy_m.is_finite() && k.bin_xy_m > 0.0)
+            || !(k.bin_theta_rad.is_finite() && k.bin_theta_rad > 0.0)
+        {
+            return Err(FilterError::InvalidConfig("kld.bin_xy_m/bin_theta_rad"));
+        }
+        if k.min_particles == 0 || k.min_particles > k.max_particles {
+            return Err(FilterError::InvalidConfig(
+                "kld.min_particles/max_particles",
+            ));
         }
         Ok(())
     }
@@ -258,6 +390,10 @@ pub struct UpdateReport {
     /// Whether every weight had collapsed and the filter reinitialised
     /// globally.
     pub reinitialised: bool,
+    /// Particles replaced by random poses before the update (augmented MCL).
+    pub injected: u32,
+    /// Particle count after the update (KLD-sampling may change it).
+    pub particles: u32,
     /// Effective sample size after the update, before any final resampling.
     pub n_eff: f32,
 }
@@ -298,6 +434,10 @@ pub struct ParticleFilter<const N: usize> {
     th: [f32; N],
     logw: [f32; N],
     scratch: [u32; N],
+    /// Long- and short-term averages of the per-detection likelihood
+    /// (augmented MCL); 0 until the first update.
+    w_slow: f32,
+    w_fast: f32,
 }
 
 impl<const N: usize> ParticleFilter<N> {
@@ -315,6 +455,8 @@ impl<const N: usize> ParticleFilter<N> {
             th: [0.0; N],
             logw: [0.0; N],
             scratch: [0; N],
+            w_slow: 0.0,
+            w_fast: 0.0,
         }
     }
 
@@ -395,6 +537,8 @@ impl<const N: usize> ParticleFilter<N> {
             return Err(FilterError::NonFinite);
         }
         self.len = n;
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
         for i in 0..n {
             self.x[i] = sampling::uniform_in(rng, bounds.min_x, bounds.max_x);
             self.y[i] = sampling::uniform_in(rng, bounds.min_y, bounds.max_y);
@@ -418,6 +562,8 @@ impl<const N: usize> ParticleFilter<N> {
             return Err(FilterError::NonFinite);
         }
         self.len = n;
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
         for i in 0..n {
             self.x[i] = pose.x + sampling::gaussian(rng, sigma[0]);
             self.y[i] = pose.y + sampling::gaussian(rng, sigma[1]);
@@ -474,20 +620,24 @@ impl<const N: usize> ParticleFilter<N> {
         }
         let mut report = UpdateReport::default();
         let assoc = associate(detections, map, &mut report);
-        let n = self.len as f32;
         if assoc.is_empty() {
             report.n_eff = self.n_eff();
+            report.particles = self.len as u32;
             return Ok(report);
         }
+        report.injected = self.inject(map.bounds(), rng);
+        let n = self.len as f32;
 
         let floor = self.config.outlier_floor();
         self.log_likelihoods(&assoc, map, Lik::Robust(floor));
+        self.track_likelihood(assoc.len());
         let full_ess = self.ess_with(1.0);
         if full_ess.is_nan() || full_ess < 1.0 {
             // NaN or nothing left: every weight collapsed. Start over.
             self.reinit_global(map.bounds(), rng);
             report.reinitialised = true;
             report.n_eff = n;
+            report.particles = self.len as u32;
             return Ok(report);
         }
         if full_ess >= self.config.temper_ess * n || self.config.max_stages == 0 {
@@ -508,37 +658,164 @@ impl<const N: usize> ParticleFilter<N> {
                 report.stages += 1;
                 report.n_eff = self.n_eff();
                 if remaining > 0.0 {
-                    self.resample(rng);
+                    self.resample_to(self.len, rng);
                     self.roughen(rng);
                 }
             }
             report.dropped = remaining;
         }
-        if report.n_eff < self.config.resample_ess * n {
+        if report.n_eff < self.config.resample_ess * self.len as f32 {
             self.resample(rng);
             report.resampled = true;
         }
+        report.particles = self.len as u32;
         Ok(report)
     }
 
+    /// The augmented-MCL injection for this update: replaces a fraction of
+    /// the particles (chosen at random) by uniformly random poses with the
+    /// largest weight, so this update's detections judge them at once.
+    fn inject<R: Rng + ?Sized>(&mut self, bounds: &Bounds, rng: &mut R) -> u32 {
+        let r = self.config.recovery;
+        if r.ratio <= 0.0 || self.w_slow <= 0.0 {
+            return 0;
+        }
+        let frac = (1.0 - self.w_fast / (r.ratio * self.w_slow)).clamp(0.0, r.max_fraction);
+        let count = (frac * self.len as f32) as usize;
+        for _ in 0..count {
+            let i = sampling::index(rng, self.len);
+            self.x[i] = sampling::uniform_in(rng, bounds.min_x, bounds.max_x);
+            self.y[i] = sampling::uniform_in(rng, bounds.min_y, bounds.max_y);
+            self.th[i] = sampling::uniform_in(rng, -PI, PI);
+            self.logw[i] = 0.0;
+        }
+        count as u32
+    }
+
+    /// Updates the long- and short-term averages of the per-detection
+    /// likelihood `Σ w̄ᵢ exp(llᵢ / D)` from the scratch log-likelihoods.
+    fn track_likelihood(&mut self, detections: usize) {
+        let n = self.len;
+        let inv_d = 1.0 / detections as f32;
+        let m = max_of(&self.logw[..n]);
+        let (mut sw, mut swl) = (0.0f32, 0.0f32);
+        for i in 0..n {
+            let w = math::exp(self.logw[i] - m);
+            let ll = f32::from_bits(self.scratch[i]);
+            sw += w;
+            // exp(-inf) = 0: particles out of the plane count as no match.
+            swl += w * math::exp(ll * inv_d);
+        }
+        let avg = swl / sw;
+        if !avg.is_finite() {
+            return;
+        }
+        let r = self.config.recovery;
+        if self.w_slow <= 0.0 {
+            self.w_slow = avg;
+            self.w_fast = avg;
+        } else {
+            // 1 − (1 − α)^D, as exp(D · ln(1 − α)).
+            let per = |alpha: f32| 1.0 - math::exp(detections as f32 * math::ln(1.0 - alpha));
+            self.w_slow += per(r.alpha_slow) * (avg - self.w_slow);
+            self.w_fast += per(r.alpha_fast) * (avg - self.w_fast);
+        }
+    }
+
+    /// The long- and short-term likelihood averages of augmented MCL.
+    pub fn likelihood_averages(&self) -> (f32, f32) {
+        (self.w_slow, self.w_fast)
+    }
+
     /// Resamples with the configured scheme, in place, and resets the
-    /// weights to equal.
+    /// weights to equal. With KLD-sampling on, the particle count becomes
+    /// the KLD bound for the bins the resampled set occupies.
     pub fn resample<R: Rng + ?Sized>(&mut self, rng: &mut R) {
         let n = self.len;
         if n == 0 {
             return;
         }
-        // Linear weights into logw (they are reset afterwards).
+        self.linear_weights();
+        let kld = self.config.kld;
+        let n_out = if kld.enabled {
+            // Draw as many as we have (systematic: leaves the weights
+            // intact), count the bins the draw occupies, and draw the count
+            // those bins call for.
+            replication_counts(
+                Resampler::Systematic,
+                &mut self.logw[..n],
+                rng,
+                &mut self.scratch[..n],
+                n,
+            );
+            let bins = self.occupied_bins();
+            let cap = (kld.max_particles as usize).min(N);
+            (libm::ceilf(kld.bound(bins)) as usize).clamp(kld.min_particles as usize, cap)
+        } else {
+            n
+        };
+        self.draw(n_out, rng);
+    }
+
+    /// Resamples to `n_out` particles from the current log-weights.
+    fn resample_to<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) {
+        self.linear_weights();
+        self.draw(n_out, rng);
+    }
+
+    /// Draws `n_out` particles (at most the capacity) in place with the
+    /// configured scheme from the linear weights held in `logw`; weights
+    /// become equal.
+    fn draw<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) {
+        let n = self.len;
+        let n_out = n_out.clamp(1, N);
+        replication_counts(
+            self.config.resampler,
+            &mut self.logw[..n],
+            rng,
+            &mut self.scratch[..n],
+            n_out,
+        );
+        self.len = copy_by_counts(
+            &mut self.x,
+            &mut self.y,
+            &mut self.th,
+            &mut self.scratch[..n],
+        );
+        for w in &mut self.logw[..self.len] {
+            *w = 0.0;
+        }
+    }
+
+    /// Turns the log-weights into linear weights in place (largest 1).
+    fn linear_weights(&mut self) {
+        let n = self.len;
         let m = max_of(&self.logw[..n]);
         for w in &mut self.logw[..n] {
             *w = math::exp(*w - m);
         }
-        let counts = &mut self.scratch[..n];
-        replication_counts(self.config.resampler, &mut self.logw[..n], rng, counts);
-        copy_by_counts(&mut self.x, &mut self.y, &mut self.th, counts);
-        for w in &mut self.logw[..n] {
-            *w = 0.0;
+    }
+
+    /// Distinct (x, y, θ) bins among the particles with a non-zero count in
+    /// `scratch` (saturating at [`KLD_BINS`]).
+    fn occupied_bins(&self) -> usize {
+        let kld = &self.config.kld;
+        let mut set: heapless::index_set::FnvIndexSet<u64, KLD_BINS> =
+            heapless::index_set::FnvIndexSet::new();
+        let (ix, ith) = (1.0 / kld.bin_xy_m, 1.0 / kld.bin_theta_rad);
+        for i in 0..self.len {
+            if self.scratch[i] == 0 {
+                continue;
+            }
+            let bx = libm::floorf(self.x[i] * ix) as i32 as u32 as u64;
+            let by = libm::floorf(self.y[i] * ix) as i32 as u32 as u64;
+            let bt = libm::floorf((self.th[i] + PI) * ith) as u32 as u64;
+            let key = (bx & 0xff_ffff) | ((by & 0xff_ffff) << 24) | ((bt & 0xffff) << 48);
+            if set.insert(key).is_err() {
+                return KLD_BINS;
+            }
         }
+        set.len()
     }
 
     /// Effective sample size of the current weights.
@@ -611,6 +888,15 @@ impl<const N: usize> ParticleFilter<N> {
     fn log_likelihoods<const L: usize>(&mut self, assoc: &[Assoc], map: &Map<L>, lik: Lik) {
         let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
         let fov = self.config.fov_half_rad;
+        // Class log-probabilities relative to a correct report.
+        let c = self.config.class_confusion;
+        let confused = c > 0.0;
+        let same_class_ll = 0.0f32;
+        let other_class_ll = if confused {
+            math::ln(0.5 * c / (1.0 - c))
+        } else {
+            f32::NEG_INFINITY
+        };
         for i in 0..self.len {
             let (px, py, pth) = (self.x[i], self.y[i], self.th[i]);
             let mut total = 0.0f32;
@@ -621,15 +907,23 @@ impl<const N: usize> ParticleFilter<N> {
                         -inv2var * e * e
                     }
                     Target::Class(class) => {
-                        // Best same-class landmark this particle would see.
+                        // Best landmark this particle would see, weighing its
+                        // class by how likely it is reported as `class`.
                         let mut best = f32::NEG_INFINITY;
-                        for lm in map.iter().filter(|l| l.class == class) {
+                        for lm in map.iter() {
+                            let class_ll = if lm.class == class {
+                                same_class_ll
+                            } else if confused {
+                                other_class_ll
+                            } else {
+                                continue;
+                            };
                             let pred = wrap_angle(math::atan2(lm.y - py, lm.x - px) - pth);
                             if math::abs(pred) > fov {
                                 continue;
                             }
                             let e = wrap_angle(a.bearing - pred);
-                            best = best.max(-inv2var * e * e);
+                            best = best.max(class_ll - inv2var * e * e);
                         }
                         if best == f32::NEG_INFINITY {
                             // None in view: as bad as the worst innovation.
@@ -798,42 +1092,49 @@ fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
     }
 }
 
-/// How many copies of each particle a resampling keeps, from linear
-/// (unnormalised, non-negative) `weights`; `counts` sums to `weights.len()`.
+/// How many copies of each particle a resampling of `n_out` draws keeps,
+/// from linear (unnormalised, non-negative) `weights`; `counts` has one
+/// entry per weight and sums to `n_out`.
 ///
 /// `weights` may be overwritten (the residual scheme keeps its residuals
-/// there). Exposed for tests and for tools that resample their own sets.
+/// there; the others leave them). Exposed for tests and for tools that
+/// resample their own sets.
 pub fn replication_counts<R: Rng + ?Sized>(
     scheme: Resampler,
     weights: &mut [f32],
     rng: &mut R,
     counts: &mut [u32],
+    n_out: usize,
 ) {
     let n = weights.len();
     debug_assert_eq!(counts.len(), n);
+    for c in counts.iter_mut() {
+        *c = 0;
+    }
+    if n == 0 || n_out == 0 {
+        return;
+    }
     let total: f32 = weights.iter().sum();
+    let m = n_out as f32;
     match scheme {
         Resampler::Systematic => {
             let u0 = sampling::uniform(rng);
-            counts_from_pointers(weights, total, n, counts, |k| (k as f32 + u0) / n as f32);
+            counts_from_pointers(weights, total, n_out, counts, |k| (k as f32 + u0) / m);
         }
         Resampler::Stratified => {
-            counts_from_pointers(weights, total, n, counts, |k| {
-                (k as f32 + sampling::uniform(rng)) / n as f32
+            counts_from_pointers(weights, total, n_out, counts, |k| {
+                (k as f32 + sampling::uniform(rng)) / m
             });
         }
         Resampler::Multinomial => {
-            // n sorted uniforms, generated in descending order without
+            // n_out sorted uniforms, generated in descending order without
             // storage: u_(k) = u_(k+1) · V^(1/k) (order statistics of the
             // uniform distribution), merged against the cumulative weights
             // from the top.
-            for c in counts.iter_mut() {
-                *c = 0;
-            }
             let mut u = 1.0f32;
             let mut i = n - 1;
             let mut cum_hi = total;
-            for k in (1..=n).rev() {
+            for k in (1..=n_out).rev() {
                 u *= math::exp(math::ln(sampling::uniform_open0(rng)) / k as f32);
                 let p = u * total;
                 while i > 0 && cum_hi - weights[i] > p {
@@ -844,49 +1145,53 @@ pub fn replication_counts<R: Rng + ?Sized>(
             }
         }
         Resampler::Residual => {
-            let mut assigned = 0u32;
+            let mut assigned = 0usize;
             let mut resid_total = 0.0f32;
             for i in 0..n {
-                let share = weights[i] / total * n as f32;
+                let share = weights[i] / total * m;
                 let whole = libm::floorf(share);
                 counts[i] = whole as u32;
-                assigned += counts[i];
+                assigned += counts[i] as usize;
                 weights[i] = share - whole;
                 resid_total += weights[i];
             }
-            let rest = n as u32 - assigned.min(n as u32);
-            if rest > 0 && resid_total > 0.0 {
-                let u0 = sampling::uniform(rng);
-                let mut cum = 0.0f32;
-                let mut i = 0usize;
-                for k in 0..rest {
-                    let u = (k as f32 + u0) / rest as f32 * resid_total;
-                    while i + 1 < n && cum + weights[i] <= u {
-                        cum += weights[i];
-                        i += 1;
+            let rest = n_out.saturating_sub(assigned);
+            if rest > 0 {
+                if resid_total > 0.0 {
+                    let u0 = sampling::uniform(rng);
+                    let mut cum = 0.0f32;
+                    let mut i = 0usize;
+                    for k in 0..rest {
+                        let u = (k as f32 + u0) / rest as f32 * resid_total;
+                        while i + 1 < n && cum + weights[i] <= u {
+                            cum += weights[i];
+                            i += 1;
+                        }
+                        counts[i] += 1;
                     }
-                    counts[i] += 1;
+                } else {
+                    // Rounding left no residual: give the rest to the first.
+                    counts[0] += rest as u32;
                 }
             }
         }
     }
 }
 
-/// Counts for pointer-based schemes: pointer `k` (in `[0, 1)`, increasing)
-/// selects the particle whose cumulative-weight interval contains it.
+/// Counts for pointer-based schemes: pointer `k` of `n_out` (in `[0, 1)`,
+/// increasing) selects the particle whose cumulative-weight interval
+/// contains it.
 fn counts_from_pointers(
     weights: &[f32],
     total: f32,
-    n: usize,
+    n_out: usize,
     counts: &mut [u32],
     mut pointer: impl FnMut(usize) -> f32,
 ) {
-    for c in counts.iter_mut() {
-        *c = 0;
-    }
+    let n = weights.len();
     let mut cum = 0.0f32;
     let mut i = 0usize;
-    for k in 0..n {
+    for k in 0..n_out {
         let u = pointer(k) * total;
         while i + 1 < n && cum + weights[i] <= u {
             cum += weights[i];
@@ -896,24 +1201,39 @@ fn counts_from_pointers(
     }
 }
 
-/// Rearranges the particle arrays in place so particle `i` appears
-/// `counts[i]` times: the copies go into the slots of particles with no
-/// copies. O(n), no extra storage.
-fn copy_by_counts(x: &mut [f32], y: &mut [f32], th: &mut [f32], counts: &mut [u32]) {
-    let n = counts.len();
-    let mut free = 0usize;
-    for i in 0..n {
-        while counts[i] > 1 {
-            while counts[free] != 0 {
-                free += 1;
-            }
-            x[free] = x[i];
-            y[free] = y[i];
-            th[free] = th[i];
-            counts[free] = 1;
-            counts[i] -= 1;
+/// Rearranges the particle arrays in place so particle `i` of the first
+/// `counts.len()` appears `counts[i]` times, and returns the new count
+/// `Σ counts` (at most the arrays' length). O(n), no extra storage: the
+/// survivors move to the front in order, then their extra copies fill the
+/// slots after them.
+fn copy_by_counts(x: &mut [f32], y: &mut [f32], th: &mut [f32], counts: &mut [u32]) -> usize {
+    let cap = x.len();
+    // Compact the survivors to the front, keeping their counts beside them.
+    let mut kept = 0usize;
+    for i in 0..counts.len() {
+        let c = counts[i];
+        if c > 0 {
+            x[kept] = x[i];
+            y[kept] = y[i];
+            th[kept] = th[i];
+            counts[kept] = c;
+            kept += 1;
         }
     }
+    // Extra copies go after the survivors.
+    let mut next = kept;
+    for i in 0..kept {
+        for _ in 1..counts[i] {
+            if next == cap {
+                return next;
+            }
+            x[next] = x[i];
+            y[next] = y[i];
+            th[next] = th[i];
+            next += 1;
+        }
+    }
+    next
 }
 
 #[cfg(test)]

@@ -41,14 +41,19 @@ fn systematic_counts_match_a_hand_computed_case() {
     // Cumulative weights 0.1, 0.3, 0.6, 1.0.
     let w = [0.1f32, 0.2, 0.3, 0.4];
     let mut counts = [0u32; 4];
+    let zeroed = |c: &mut [u32; 4]| {
+        *c = [0; 4];
+    };
     // Offset 0.5: pointers 0.125, 0.375, 0.625, 0.875.
     counts_from_pointers(&w, 1.0, 4, &mut counts, |k| (k as f32 + 0.5) / 4.0);
     assert_eq!(counts, [0, 1, 1, 2]);
     // Offset 0: pointers 0, 0.25, 0.5, 0.75.
+    zeroed(&mut counts);
     counts_from_pointers(&w, 1.0, 4, &mut counts, |k| k as f32 / 4.0);
     assert_eq!(counts, [1, 1, 1, 1]);
     // Unnormalised weights give the same answer.
     let w10 = [1.0f32, 2.0, 3.0, 4.0];
+    zeroed(&mut counts);
     counts_from_pointers(&w10, 10.0, 4, &mut counts, |k| (k as f32 + 0.5) / 4.0);
     assert_eq!(counts, [0, 1, 1, 2]);
 }
@@ -69,7 +74,7 @@ fn every_scheme_keeps_n_and_is_unbiased() {
         for _ in 0..trials {
             let mut w = base;
             let mut counts = [0u32; 6];
-            replication_counts(scheme, &mut w, &mut r, &mut counts);
+            replication_counts(scheme, &mut w, &mut r, &mut counts, n);
             assert_eq!(counts.iter().sum::<u32>() as usize, n, "{scheme:?}");
             assert_eq!(counts[2], 0, "{scheme:?} copied a zero-weight particle");
             for (m, c) in mean.iter_mut().zip(counts) {
@@ -92,12 +97,148 @@ fn copy_by_counts_replicates_in_place() {
     let mut y = x;
     let mut th = x;
     let mut counts = [0u32, 3, 0, 0, 2];
-    copy_by_counts(&mut x, &mut y, &mut th, &mut counts);
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 5);
     let mut got = x.to_vec();
     got.sort_by(f32::total_cmp);
     assert_eq!(got, [1.0, 1.0, 1.0, 4.0, 4.0]);
     assert_eq!(x, y);
     assert_eq!(x, th);
+}
+
+#[test]
+fn counts_and_copies_change_the_particle_count() {
+    let base = [0.1f32, 0.2, 0.3, 0.4];
+    for scheme in [
+        Resampler::Systematic,
+        Resampler::Stratified,
+        Resampler::Multinomial,
+        Resampler::Residual,
+    ] {
+        for n_out in [1usize, 3, 4, 7, 10] {
+            let mut w = base;
+            let mut counts = [0u32; 4];
+            replication_counts(scheme, &mut w, &mut rng(5), &mut counts, n_out);
+            assert_eq!(
+                counts.iter().sum::<u32>() as usize,
+                n_out,
+                "{scheme:?} {n_out}"
+            );
+        }
+    }
+    // Grow 3 particles to 6 inside a capacity of 8, and shrink back to 2.
+    let mut x = [1.0f32, 2.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let (mut y, mut th) = (x, x);
+    let mut counts = [1u32, 0, 5];
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 6);
+    assert_eq!(&x[..6], &[1.0, 3.0, 3.0, 3.0, 3.0, 3.0]);
+    let mut counts = [0u32, 1, 0, 0, 1, 0];
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 2);
+    assert_eq!(&x[..2], &[3.0, 3.0]);
+    // Never past the capacity.
+    let mut small = [1.0f32, 2.0];
+    let (mut sy, mut st) = (small, small);
+    assert_eq!(copy_by_counts(&mut small, &mut sy, &mut st, &mut [0, 9]), 2);
+}
+
+#[test]
+fn kld_bound_grows_with_bins_and_shrinks_with_epsilon() {
+    let k = Kld::default();
+    assert_eq!(k.bound(1), 0.0);
+    assert!(k.bound(10) < k.bound(100));
+    // Fox (2003): about 1.5k/ε... for large k the bound is ~ (k-1)/(2ε).
+    let b = k.bound(1001);
+    assert!(b > 1000.0 / 0.1 && b < 1.5 * 1000.0 / 0.1, "{b}");
+    let loose = Kld { epsilon: 0.5, ..k };
+    assert!(loose.bound(100) < k.bound(100));
+}
+
+#[test]
+fn kld_shrinks_a_converged_cloud_within_its_limits() {
+    let map = ring_map(12, 20.0);
+    let truth = Pose::new(0.5, 0.5, 0.2);
+    let dets = detections_from(&map, truth, true);
+    let cfg = FilterConfig {
+        kld: Kld {
+            enabled: true,
+            min_particles: 50,
+            max_particles: 900,
+            ..Kld::default()
+        },
+        ..FilterConfig::default()
+    };
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(cfg);
+    let mut r = rng(12);
+    pf.init_global(map.bounds(), 1000, &mut r).unwrap();
+    pf.resample(&mut r);
+    assert_eq!(pf.len(), 900, "a spread cloud takes the maximum");
+    for _ in 0..10 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        pf.update(&dets, &map, &mut r).unwrap();
+        pf.resample(&mut r);
+    }
+    assert!(pf.len() >= 50 && pf.len() < 900, "{}", pf.len());
+    assert!(pf.estimate().pose.distance_to(&truth) < 0.1);
+}
+
+#[test]
+fn augmented_mcl_recovers_from_a_kidnapping() {
+    let map = ring_map(24, 20.0);
+    let here = Pose::new(-8.0, 6.0, 0.5);
+    let there = Pose::new(9.0, -7.0, -2.0);
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(13);
+    pf.init_around(here, [0.2, 0.2, 0.05], 1000, &mut r)
+        .unwrap();
+    let dets = detections_from(&map, here, true);
+    for _ in 0..30 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        let rep = pf.update(&dets, &map, &mut r).unwrap();
+        assert_eq!(rep.injected, 0, "injected while tracking well");
+    }
+    assert!(pf.estimate().pose.distance_to(&here) < 0.1);
+    // Kidnapped: the detections now come from elsewhere.
+    let dets = detections_from(&map, there, true);
+    let mut injected = 0;
+    let mut back = None;
+    for k in 0..100 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        injected += pf.update(&dets, &map, &mut r).unwrap().injected;
+        if back.is_none() && pf.estimate().pose.distance_to(&there) < 0.2 {
+            back = Some(k);
+        }
+    }
+    assert!(injected > 0);
+    let k = back.expect("never recovered");
+    assert!(k < 50, "recovered only after {k} steps");
+    assert!(pf.estimate().pose.distance_to(&there) < 0.1);
+}
+
+#[test]
+fn class_confusion_lets_a_miscoloured_detection_match() {
+    let map = ring_map(12, 20.0);
+    let truth = Pose::new(1.0, -1.0, 0.3);
+    let mut dets = detections_from(&map, truth, false);
+    // Three detections reported in the wrong colour.
+    for d in dets.iter_mut().take(3) {
+        d.class = Class::ALL[(d.class.code() as usize + 1) % Class::COUNT];
+    }
+    let cfg = FilterConfig {
+        class_confusion: 0.25,
+        ..FilterConfig::default()
+    };
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(cfg);
+    let mut r = rng(14);
+    pf.init_around(truth, [1.0, 1.0, 0.2], 1000, &mut r)
+        .unwrap();
+    for _ in 0..8 {
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        pf.update(&dets, &map, &mut r).unwrap();
+    }
+    assert!(
+        pf.estimate().pose.distance_to(&truth) < 0.1,
+        "{:?}",
+        pf.estimate().pose
+    );
 }
 
 #[test]
