@@ -277,9 +277,8 @@ impl FilterConfig {
         if !(k.epsilon.is_finite() && k.epsilon > 0.0 && k.z.is_finite() && k.z >= 0.0) {
             return Err(FilterError::InvalidConfig("kld.epsilon/z"));
         }
-        if !(k.bin_xy_m.is_finite() && k.bin_xy_m > 0.0)
-            || !(k.bin_theta_rad.is_finite() && k.bin_theta_rad > 0.0)
-        {
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if !(positive(k.bin_xy_m) && positive(k.bin_theta_rad)) {
             return Err(FilterError::InvalidConfig("kld.bin_xy_m/bin_theta_rad"));
         }
         if k.min_particles == 0 || k.min_particles > k.max_particles {
