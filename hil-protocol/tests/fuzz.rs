@@ -1,0 +1,353 @@
+//! Property tests: the decoder against random bytes, random messages and
+//! mutated frames.
+//!
+//! - no input makes the decoder or the accumulator panic;
+//! - every message of the protocol round-trips and fits its bound;
+//! - a corrupted frame is never accepted as a message that was not sent
+//!   (the CRC rejects it);
+//! - after any garbage, a delimiter and a valid frame, the frame is
+//!   recovered.
+
+// Helpers outside #[test] fns unwrap too: a test fails by panicking.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::feed_all;
+use hil_protocol::*;
+use proptest::collection::vec;
+use proptest::prelude::*;
+
+/// Any f32, NaNs and infinities included (compared by bytes below).
+fn f() -> impl Strategy<Value = f32> {
+    any::<u32>().prop_map(f32::from_bits)
+}
+
+fn hvec<T: Clone + core::fmt::Debug, const N: usize>(
+    s: impl Strategy<Value = T>,
+) -> impl Strategy<Value = heapless::Vec<T, N>> {
+    vec(s, 0..=N).prop_map(|v| heapless::Vec::from_slice(&v).unwrap())
+}
+
+fn f3() -> impl Strategy<Value = [f32; 3]> {
+    [f(), f(), f()]
+}
+
+fn config() -> impl Strategy<Value = WireConfig> {
+    let init = prop_oneof![
+        Just(WireInit::Global),
+        (f3(), f3()).prop_map(|(pose, sigma)| WireInit::Around { pose, sigma }),
+    ];
+    (
+        vec(f(), 28),
+        any::<(u32, u32, u64)>(),
+        any::<[u8; 4]>(),
+        init,
+    )
+        .prop_map(
+            |(v, (ticks_per_rev, particles, seed), u, init)| WireConfig {
+                wheel_radius_m: v[0],
+                wheel_base_m: v[1],
+                ticks_per_rev,
+                max_speed_mps: v[2],
+                max_turn_rate_rps: v[3],
+                bearing_sigma_rad: v[4],
+                outlier_prob: v[5],
+                fov_half_rad: v[6],
+                motion_d_per_m: v[7],
+                motion_d_per_rad: v[8],
+                motion_rad_per_rad: v[9],
+                motion_rad_per_m: v[10],
+                motion_floor_m: v[11],
+                motion_floor_rad: v[12],
+                integration: u[0],
+                resampler: u[1],
+                resample_ess: v[13],
+                temper_ess: v[14],
+                stage_ess: v[15],
+                max_stages: u[2],
+                roughening: v[16],
+                driver_speed_mps: v[17],
+                driver_proximity_m: v[18],
+                driver_stop_radius_m: v[19],
+                driver_heading_gain: v[20],
+                driver_max_turn_rate_rps: v[21],
+                driver_approach_gain: v[22],
+                particles,
+                init,
+                start_pose: [v[23], v[24], v[25]],
+                steer: u[3],
+                confident_position_m: v[26],
+                confident_heading_rad: v[27],
+                seed,
+            },
+        )
+}
+
+fn step_input() -> impl Strategy<Value = StepInput> {
+    let det = (f(), any::<u8>(), any::<Option<u16>>()).prop_map(|(bearing_rad, class, id)| {
+        WireDetection {
+            bearing_rad,
+            class,
+            landmark_id: id,
+        }
+    });
+    (
+        any::<(u32, i32, i32, Option<u8>)>(),
+        f(),
+        hvec::<_, DETECTIONS_PER_STEP>(det),
+    )
+        .prop_map(
+            |((seq, left_ticks, right_ticks, sensor_error), dt_s, detections)| StepInput {
+                seq,
+                dt_s,
+                left_ticks,
+                right_ticks,
+                sensor_error,
+                detections,
+            },
+        )
+}
+
+fn host_msg() -> impl Strategy<Value = HostMsg> {
+    let landmark = (any::<u16>(), f(), f(), any::<u8>())
+        .prop_map(|(id, x, y, class)| WireLandmark { id, x, y, class });
+    let segment = (f(), f(), f()).prop_map(|(speed_mps, turn_rate_rps, duration_s)| WireSegment {
+        speed_mps,
+        turn_rate_rps,
+        duration_s,
+    });
+    let header = prop_oneof![
+        Just(WirePlanHeader::Idle),
+        (f(), any::<u64>()).prop_map(|(margin_m, seed)| WirePlanHeader::Random { margin_m, seed }),
+        Just(WirePlanHeader::Waypoints),
+        Just(WirePlanHeader::Commands),
+    ];
+    prop_oneof![
+        any::<u8>().prop_map(|protocol_version| HostMsg::Hello { protocol_version }),
+        config().prop_map(HostMsg::Configure),
+        [f(), f(), f(), f()].prop_map(|bounds| HostMsg::ClearMap { bounds }),
+        hvec(landmark).prop_map(|landmarks| HostMsg::AddLandmarks { landmarks }),
+        header.prop_map(HostMsg::SetPlan),
+        hvec([f(), f()]).prop_map(|points| HostMsg::AddWaypoints { points }),
+        hvec(segment).prop_map(|segments| HostMsg::AddSegments { segments }),
+        Just(HostMsg::Reset),
+        step_input().prop_map(HostMsg::Step),
+        any::<u32>().prop_map(|seq| HostMsg::RequestParticles { seq }),
+        Just(HostMsg::GetStats),
+    ]
+}
+
+fn device_msg() -> impl Strategy<Value = DeviceMsg> {
+    let out = (any::<(u32, u16, u16, u8, u8, u32, u32)>(), vec(f(), 17)).prop_map(
+        |((seq, used, rejected, stages, flags, plan_index, dropped_frames), v)| StepOutput {
+            seq,
+            estimate: [v[0], v[1], v[2]],
+            cov: [v[3], v[4], v[5], v[6], v[7], v[8]],
+            n_eff: v[9],
+            odometry: [v[10], v[11], v[12]],
+            wheels: [v[13], v[14]],
+            command: [v[15], v[16]],
+            used,
+            rejected,
+            stages,
+            flags,
+            plan_index,
+            dropped_frames,
+        },
+    );
+    prop_oneof![
+        any::<(u8, u32, u16, u16, u16)>().prop_map(|(v, p, l, w, d)| DeviceMsg::Hello {
+            protocol_version: v,
+            particle_capacity: p,
+            landmark_capacity: l,
+            plan_capacity: w,
+            max_detections: d,
+        }),
+        any::<u8>().prop_map(|what| DeviceMsg::Ack { what }),
+        out.prop_map(DeviceMsg::StepOutput),
+        (any::<(u32, u32, u32)>(), hvec([f(), f(), f(), f()])).prop_map(
+            |((seq, offset, total), particles)| DeviceMsg::Particles {
+                seq,
+                offset,
+                total,
+                particles,
+            }
+        ),
+        any::<[u32; 5]>().prop_map(|s| DeviceMsg::Stats(LinkStats {
+            frames_ok: s[0],
+            crc_errors: s[1],
+            decode_errors: s[2],
+            overflows: s[3],
+            out_of_order: s[4],
+        })),
+        (0..ErrorCode::ALL.len(), any::<u32>()).prop_map(|(i, detail)| DeviceMsg::Error {
+            code: ErrorCode::ALL[i],
+            detail,
+        }),
+    ]
+}
+
+/// The postcard body: messages are compared by it, so NaNs compare equal
+/// to themselves.
+fn body<T: serde::Serialize>(msg: &T) -> Vec<u8> {
+    postcard::to_slice(msg, &mut [0u8; 1024]).unwrap().to_vec()
+}
+
+fn frame<T: serde::Serialize>(msg: &T) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode_frame(msg, &mut buf).unwrap();
+    buf[..n].to_vec()
+}
+
+/// One way a link can damage a stream.
+#[derive(Clone, Debug)]
+enum Mutation {
+    FlipBit { at: usize, bit: u8 },
+    Drop { at: usize },
+    Duplicate { at: usize },
+    Insert { at: usize, byte: u8 },
+    Truncate { at: usize },
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::FlipBit { at, bit }),
+        any::<usize>().prop_map(|at| Mutation::Drop { at }),
+        any::<usize>().prop_map(|at| Mutation::Duplicate { at }),
+        (any::<usize>(), any::<u8>()).prop_map(|(at, byte)| Mutation::Insert { at, byte }),
+        any::<usize>().prop_map(|at| Mutation::Truncate { at }),
+    ]
+}
+
+fn apply(stream: &mut Vec<u8>, m: &Mutation) {
+    if stream.is_empty() {
+        return;
+    }
+    let i = |at: usize| at % stream.len();
+    match *m {
+        Mutation::FlipBit { at, bit } => {
+            let k = i(at);
+            stream[k] ^= 1 << bit;
+        }
+        Mutation::Drop { at } => {
+            stream.remove(i(at));
+        }
+        Mutation::Duplicate { at } => {
+            let k = i(at);
+            stream.insert(k, stream[k]);
+        }
+        Mutation::Insert { at, byte } => {
+            let k = i(at);
+            stream.insert(k, byte);
+        }
+        Mutation::Truncate { at } => {
+            stream.truncate(i(at));
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    #[test]
+    fn random_bytes_never_panic(bytes in vec(any::<u8>(), 0..2048), chunk in 1usize..300) {
+        let _ = feed_all::<HostMsg>(&bytes, chunk);
+        let _ = feed_all::<DeviceMsg>(&bytes, chunk);
+        let _ = decode_host(&mut bytes.clone());
+        let _ = decode_device(&mut bytes.clone());
+        // A small accumulator overflows often.
+        let mut acc = FrameAccumulator::<8>::new();
+        let mut window = &bytes[..];
+        loop {
+            window = match acc.feed::<HostMsg>(window) {
+                FeedResult::Consumed => break,
+                FeedResult::Success { remaining, .. } | FeedResult::Error { remaining, .. } => remaining,
+            };
+        }
+    }
+
+    #[test]
+    fn host_messages_round_trip_within_bounds(msg in host_msg()) {
+        let f = frame(&msg);
+        prop_assert!(f.len() <= MAX_HOST_FRAME_LEN);
+        prop_assert!(body(&msg).len() <= HostMsg::MAX_WIRE_LEN);
+        prop_assert_eq!(f.iter().position(|&b| b == 0), Some(f.len() - 1));
+        let back = decode_host(&mut f.clone()).unwrap();
+        prop_assert_eq!(body(&back), body(&msg));
+        prop_assert_eq!(back.tag(), msg.tag());
+    }
+
+    #[test]
+    fn device_messages_round_trip_within_bounds(msg in device_msg()) {
+        let f = frame(&msg);
+        prop_assert!(f.len() <= MAX_DEVICE_FRAME_LEN);
+        prop_assert!(body(&msg).len() <= DeviceMsg::MAX_WIRE_LEN);
+        prop_assert_eq!(f.iter().position(|&b| b == 0), Some(f.len() - 1));
+        let back = decode_device(&mut f.clone()).unwrap();
+        prop_assert_eq!(body(&back), body(&msg));
+    }
+
+    #[test]
+    fn a_clean_stream_is_recovered_in_any_chunking(
+        msgs in vec(host_msg(), 1..6),
+        chunk in 1usize..700,
+    ) {
+        let stream: Vec<u8> = msgs.iter().flat_map(frame).collect();
+        let got = feed_all::<HostMsg>(&stream, chunk);
+        prop_assert_eq!(got.len(), msgs.len());
+        for (g, m) in got.iter().zip(&msgs) {
+            prop_assert_eq!(body(g.as_ref().unwrap()), body(m));
+        }
+    }
+
+    #[test]
+    fn corrupted_frames_are_never_misread_and_the_link_resyncs(
+        msgs in vec(host_msg(), 1..4),
+        mutations in vec(mutation(), 1..5),
+        chunk in 1usize..700,
+        last in host_msg(),
+    ) {
+        let sent: Vec<Vec<u8>> = msgs.iter().map(body).collect();
+        let mut stream: Vec<u8> = msgs.iter().flat_map(frame).collect();
+        for m in &mutations {
+            apply(&mut stream, m);
+        }
+        // Whatever survived: every message accepted was one that was sent.
+        for r in feed_all::<HostMsg>(&stream, chunk).iter().flatten() {
+            prop_assert!(sent.contains(&body(r)), "accepted a message never sent: {:?}", r);
+        }
+        // Resync: a delimiter, then a valid frame, is always recovered.
+        stream.push(0x00);
+        stream.extend_from_slice(&frame(&last));
+        let got = feed_all::<HostMsg>(&stream, chunk);
+        let tail = got.last().unwrap().as_ref().unwrap();
+        prop_assert_eq!(body(tail), body(&last));
+    }
+
+    #[test]
+    fn device_frames_resync_after_garbage(
+        garbage in vec(any::<u8>(), 0..2000),
+        msg in device_msg(),
+        chunk in 1usize..700,
+    ) {
+        let mut stream = garbage;
+        stream.push(0x00);
+        stream.extend_from_slice(&frame(&msg));
+        let got = feed_all::<DeviceMsg>(&stream, chunk);
+        let tail = got.last().unwrap().as_ref().unwrap();
+        prop_assert_eq!(body(tail), body(&msg));
+    }
+
+    /// Deterministic for a flip in a data byte (CRC-32C catches every
+    /// single-bit error); for a COBS code byte, with probability 1 - 2^-32.
+    #[test]
+    fn a_single_bit_flip_is_rejected(msg in host_msg(), at in any::<usize>(), bit in 0u8..8) {
+        let mut f = frame(&msg);
+        let k = at % (f.len() - 1); // not the delimiter
+        f[k] ^= 1 << bit;
+        for r in feed_all::<HostMsg>(&f, f.len()) {
+            prop_assert!(r.is_err(), "a flipped frame decoded: {:?}", r);
+        }
+    }
+}
