@@ -99,6 +99,30 @@ pub struct WireConfig {
     pub max_stages: u8,
     /// Roughening width, multiples of Silverman's bandwidth.
     pub roughening: f32,
+    /// Probability the sensor reports a wrong class (class association).
+    pub class_confusion: f32,
+    /// Augmented MCL: long-term smoothing per detection.
+    pub recovery_alpha_slow: f32,
+    /// Augmented MCL: short-term smoothing per detection.
+    pub recovery_alpha_fast: f32,
+    /// Augmented MCL: inject when `w_fast < ratio · w_slow` (0: never).
+    pub recovery_ratio: f32,
+    /// Augmented MCL: largest fraction injected per update.
+    pub recovery_max_fraction: f32,
+    /// KLD-sampling on (1) or off (0).
+    pub kld_enabled: u8,
+    /// KLD-sampling: divergence bound ε.
+    pub kld_epsilon: f32,
+    /// KLD-sampling: upper normal quantile of `1 − δ`.
+    pub kld_z: f32,
+    /// KLD-sampling: bin size in x and y, metres.
+    pub kld_bin_xy_m: f32,
+    /// KLD-sampling: bin size in heading, radians.
+    pub kld_bin_theta_rad: f32,
+    /// KLD-sampling: fewest particles.
+    pub kld_min_particles: u32,
+    /// KLD-sampling: most particles.
+    pub kld_max_particles: u32,
 
     // --- driver: driver::DriverConfig ---
     /// Cruise speed, m/s.
@@ -139,6 +163,8 @@ impl WireConfig {
         4 * size::F32 + size::U32
         // filter
         + 13 * size::F32 + 3 * size::U8
+        // filter: class confusion, recovery, KLD
+        + 9 * size::F32 + size::U8 + 2 * size::U32
         // driver
         + 6 * size::F32
         // app

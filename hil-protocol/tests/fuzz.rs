@@ -39,13 +39,13 @@ fn config() -> impl Strategy<Value = WireConfig> {
         (f3(), f3()).prop_map(|(pose, sigma)| WireInit::Around { pose, sigma }),
     ];
     (
-        vec(f(), 28),
-        any::<(u32, u32, u64)>(),
-        any::<[u8; 4]>(),
+        vec(f(), 37),
+        any::<(u32, u32, u64, u32, u32)>(),
+        any::<[u8; 5]>(),
         init,
     )
         .prop_map(
-            |(v, (ticks_per_rev, particles, seed), u, init)| WireConfig {
+            |(v, (ticks_per_rev, particles, seed, kmin, kmax), u, init)| WireConfig {
                 wheel_radius_m: v[0],
                 wheel_base_m: v[1],
                 ticks_per_rev,
@@ -67,6 +67,18 @@ fn config() -> impl Strategy<Value = WireConfig> {
                 stage_ess: v[15],
                 max_stages: u[2],
                 roughening: v[16],
+                class_confusion: v[28],
+                recovery_alpha_slow: v[29],
+                recovery_alpha_fast: v[30],
+                recovery_ratio: v[31],
+                recovery_max_fraction: v[32],
+                kld_enabled: u[4],
+                kld_epsilon: v[33],
+                kld_z: v[34],
+                kld_bin_xy_m: v[35],
+                kld_bin_theta_rad: v[36],
+                kld_min_particles: kmin,
+                kld_max_particles: kmax,
                 driver_speed_mps: v[17],
                 driver_proximity_m: v[18],
                 driver_stop_radius_m: v[19],

@@ -27,6 +27,18 @@ pub fn default_config() -> WireConfig {
         stage_ess: 0.5,
         max_stages: 8,
         roughening: 1.0,
+        class_confusion: 0.0,
+        recovery_alpha_slow: 0.000_25,
+        recovery_alpha_fast: 0.005,
+        recovery_ratio: 0.5,
+        recovery_max_fraction: 1.0,
+        kld_enabled: 0,
+        kld_epsilon: 0.05,
+        kld_z: 2.326,
+        kld_bin_xy_m: 0.25,
+        kld_bin_theta_rad: 5.0 * core::f32::consts::PI / 180.0,
+        kld_min_particles: 200,
+        kld_max_particles: 5000,
         driver_speed_mps: 1.0,
         driver_proximity_m: 1.0,
         driver_stop_radius_m: 0.05,
@@ -68,6 +80,18 @@ pub fn golden_config() -> WireConfig {
         stage_ess: 0.5,
         max_stages: 8,
         roughening: 1.0,
+        class_confusion: 0.125,
+        recovery_alpha_slow: 0.25,
+        recovery_alpha_fast: 0.5,
+        recovery_ratio: 0.5,
+        recovery_max_fraction: 1.0,
+        kld_enabled: 1,
+        kld_epsilon: 0.0625,
+        kld_z: 2.0,
+        kld_bin_xy_m: 0.25,
+        kld_bin_theta_rad: 0.125,
+        kld_min_particles: 100,
+        kld_max_particles: 300,
         driver_speed_mps: 1.0,
         driver_proximity_m: 1.0,
         driver_stop_radius_m: 0.25,
@@ -264,6 +288,8 @@ pub fn longest_host_msgs() -> Vec<HostMsg> {
     cfg.ticks_per_rev = u32::MAX;
     cfg.particles = u32::MAX;
     cfg.seed = u64::MAX;
+    cfg.kld_min_particles = u32::MAX;
+    cfg.kld_max_particles = u32::MAX;
     let lm = WireLandmark {
         id: u16::MAX,
         x: 1.0,
