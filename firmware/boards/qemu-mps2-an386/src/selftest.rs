@@ -152,8 +152,8 @@ pub fn selftest_estimate() -> Result<[u32; 3], SelftestError> {
         ..AppConfig::default()
     };
     let landmarks = ring();
-    let mut app = SelftestApp::new(config, Bounds::square(MAP_HALF_M))
-        .map_err(SelftestError::Config)?;
+    let mut app =
+        SelftestApp::new(config, Bounds::square(MAP_HALF_M)).map_err(SelftestError::Config)?;
     for l in landmarks {
         app.map_mut()
             .push(l)
