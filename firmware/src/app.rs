@@ -289,6 +289,36 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
         })
     }
 
+    /// An app with the default configuration (its particle count clamped to
+    /// the capacity), an empty map of the given bounds, no plan, not ready:
+    /// for nodes that are configured later, over a link.
+    pub fn unconfigured(bounds: Bounds) -> Self {
+        let config = AppConfig {
+            particles: N.min(1000) as u32,
+            ..AppConfig::default()
+        };
+        let mut map = Map::empty();
+        // Invalid bounds leave the unit square; the node's ClearMap sets
+        // real ones.
+        let _ = map.reset(bounds);
+        App {
+            config,
+            map,
+            filter: ParticleFilter::new(config.filter),
+            driver: Driver::new(config.driver),
+            odometry: Odometry::new(config.start_pose),
+            rng: XorShiftRng::seed_from_u64(config.seed),
+            detections: Detections::new(),
+            steps: 0,
+            ready: false,
+        }
+    }
+
+    /// Whether [`Self::reset`] succeeded since the last change.
+    pub fn is_ready(&self) -> bool {
+        self.ready
+    }
+
     /// The configuration.
     pub fn config(&self) -> &AppConfig {
         &self.config

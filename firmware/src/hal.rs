@@ -69,6 +69,43 @@ pub enum ErrorKind {
     Other,
 }
 
+impl ErrorKind {
+    /// Every kind, in code order.
+    pub const ALL: [ErrorKind; 6] = [
+        ErrorKind::Timeout,
+        ErrorKind::Bus,
+        ErrorKind::Overrun,
+        ErrorKind::InvalidData,
+        ErrorKind::NotReady,
+        ErrorKind::Other,
+    ];
+
+    /// A stable one-byte code (the index in [`ErrorKind::ALL`]), as the
+    /// wire protocol carries it.
+    pub const fn code(self) -> u8 {
+        match self {
+            ErrorKind::Timeout => 0,
+            ErrorKind::Bus => 1,
+            ErrorKind::Overrun => 2,
+            ErrorKind::InvalidData => 3,
+            ErrorKind::NotReady => 4,
+            ErrorKind::Other => 5,
+        }
+    }
+
+    /// The kind with this code; unknown codes are [`ErrorKind::Other`].
+    pub const fn from_code(code: u8) -> ErrorKind {
+        match code {
+            0 => ErrorKind::Timeout,
+            1 => ErrorKind::Bus,
+            2 => ErrorKind::Overrun,
+            3 => ErrorKind::InvalidData,
+            4 => ErrorKind::NotReady,
+            _ => ErrorKind::Other,
+        }
+    }
+}
+
 impl Error for ErrorKind {
     fn kind(&self) -> ErrorKind {
         *self

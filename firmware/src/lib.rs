@@ -55,6 +55,8 @@ pub mod app;
 pub mod driver;
 pub mod filter;
 pub mod hal;
+#[cfg(feature = "hil")]
+pub mod hil;
 pub mod map;
 pub mod math;
 pub mod model;

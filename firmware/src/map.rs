@@ -179,6 +179,15 @@ impl<const L: usize> Map<L> {
     /// The capacity, `L`.
     pub const CAPACITY: usize = L;
 
+    /// An empty map of the unit square `[-1, 1]²`, for a `const` start
+    /// ([`Self::reset`] gives it real bounds).
+    pub const fn empty() -> Self {
+        Map {
+            bounds: Bounds::square(1.0),
+            landmarks: Vec::new(),
+        }
+    }
+
     /// An empty map with these bounds.
     pub fn new(bounds: Bounds) -> Result<Self, MapError> {
         if !bounds.is_valid() {

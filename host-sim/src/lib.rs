@@ -8,8 +8,11 @@
 #![deny(unsafe_code)]
 
 pub mod config;
+pub mod eval;
 pub mod output;
+pub mod pcrb;
 pub mod plots;
+pub mod qemu;
 pub mod record;
 pub mod sim;
 pub mod world;

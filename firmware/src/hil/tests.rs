@@ -1,0 +1,366 @@
+use super::*;
+use hil_protocol::{decode_device, encode_host, MAX_FRAME_LEN};
+use proptest::prelude::*;
+
+type Node = HilNode<256, 16, 8>;
+
+fn frame(msg: &HostMsg) -> std::vec::Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode_host(msg, &mut buf).unwrap();
+    buf[..n].to_vec()
+}
+
+/// Sends one message and returns every answer.
+fn talk(node: &mut Node, msg: &HostMsg) -> std::vec::Vec<DeviceMsg> {
+    let mut out = std::vec::Vec::new();
+    node.receive(&frame(msg), &mut out).unwrap();
+    answers(&out)
+}
+
+fn answers(bytes: &[u8]) -> std::vec::Vec<DeviceMsg> {
+    bytes
+        .split_inclusive(|b| *b == 0)
+        .map(|f| decode_device(&mut f.to_vec()).unwrap())
+        .collect()
+}
+
+fn config(particles: u32) -> WireConfig {
+    wire_config(&AppConfig {
+        particles,
+        ..AppConfig::default()
+    })
+}
+
+fn set_up(node: &mut Node) {
+    let landmarks: Vec<WireLandmark, 32> = (0..6u16)
+        .map(|i| WireLandmark {
+            id: i,
+            x: [8.0, -8.0, 0.0, 0.0, 6.0, -6.0][usize::from(i)],
+            y: [0.0, 0.0, 8.0, -8.0, 6.0, -6.0][usize::from(i)],
+            class: (i % 3) as u8,
+        })
+        .collect();
+    let script = [
+        HostMsg::Configure(config(200)),
+        HostMsg::ClearMap {
+            bounds: [-10.0, 10.0, -10.0, 10.0],
+        },
+        HostMsg::AddLandmarks { landmarks },
+        HostMsg::SetPlan(WirePlanHeader::Commands),
+        HostMsg::AddSegments {
+            segments: [WireSegment {
+                speed_mps: 0.5,
+                turn_rate_rps: 0.1,
+                duration_s: 10.0,
+            }]
+            .into_iter()
+            .collect(),
+        },
+        HostMsg::Reset,
+    ];
+    for msg in &script {
+        assert_eq!(
+            talk(node, msg),
+            [DeviceMsg::Ack { what: msg.tag() }],
+            "{msg:?}"
+        );
+    }
+}
+
+fn step(seq: u32, ticks: i32) -> HostMsg {
+    use core::f32::consts::{FRAC_PI_2, PI};
+    let detections = [0.0f32, PI, FRAC_PI_2, -FRAC_PI_2]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| WireDetection {
+            bearing_rad: *b,
+            class: (i % 3) as u8,
+            landmark_id: Some(i as u16),
+        })
+        .collect();
+    HostMsg::Step(StepInput {
+        seq,
+        dt_s: 0.1,
+        left_ticks: ticks,
+        right_ticks: ticks,
+        sensor_error: None,
+        detections,
+    })
+}
+
+#[test]
+fn config_round_trips_through_the_wire() {
+    let mut c = AppConfig::default();
+    c.filter.kld.enabled = true;
+    c.filter.class_confusion = 0.1;
+    c.steer = SteerSource::Odometry;
+    c.init = InitMode::Around {
+        pose: Pose::new(1.0, 2.0, 0.5),
+        sigma: [0.1, 0.2, 0.3],
+    };
+    assert_eq!(app_config(&wire_config(&c)), Some(c));
+    let mut w = wire_config(&c);
+    w.resampler = 9;
+    assert_eq!(app_config(&w), None);
+}
+
+#[test]
+fn a_session_steps_and_answers_in_order() {
+    let mut node = Node::new();
+    match talk(
+        &mut node,
+        &HostMsg::Hello {
+            protocol_version: PROTOCOL_VERSION,
+        },
+    )[..]
+    {
+        [DeviceMsg::Hello {
+            particle_capacity: 256,
+            landmark_capacity: 16,
+            ..
+        }] => {}
+        ref other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        talk(&mut node, &step(1, 0))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::NotReady,
+            ..
+        }]
+    ));
+    set_up(&mut node);
+    for seq in 1..=5 {
+        match &talk(&mut node, &step(seq, 10 * seq as i32))[..] {
+            [DeviceMsg::StepOutput(o)] => assert_eq!(o.seq, seq),
+            other => panic!("{other:?}"),
+        }
+    }
+    // Particles of the last step: ⌈200 / 32⌉ = 7 chunks covering 0..200.
+    let chunks = talk(&mut node, &HostMsg::RequestParticles { seq: 5 });
+    assert_eq!(chunks.len(), 7);
+    let mut seen = 0;
+    for c in &chunks {
+        match c {
+            DeviceMsg::Particles {
+                offset,
+                total: 200,
+                particles,
+                ..
+            } => {
+                assert_eq!(*offset as usize, seen);
+                seen += particles.len();
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(seen, 200);
+    assert!(matches!(
+        talk(&mut node, &HostMsg::RequestParticles { seq: 4 })[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::OutOfOrder,
+            detail: 5
+        }]
+    ));
+}
+
+#[test]
+fn duplicates_are_answered_again_without_stepping() {
+    let mut node = Node::new();
+    set_up(&mut node);
+    let a = talk(&mut node, &step(1, 5));
+    let b = talk(&mut node, &step(1, 5));
+    assert_eq!(a, b);
+    assert_eq!(node.app().filter().len(), 200);
+    // Stale steps are refused.
+    talk(&mut node, &step(2, 10));
+    assert!(matches!(
+        talk(&mut node, &step(1, 5))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::OutOfOrder,
+            detail: 3
+        }]
+    ));
+}
+
+#[test]
+fn a_gap_of_lost_steps_is_predicted_through() {
+    // Two nodes see the same world; one loses steps 3 and 4.
+    let (mut all, mut gappy) = (Node::new(), Node::new());
+    set_up(&mut all);
+    set_up(&mut gappy);
+    let mut last = None;
+    for seq in 1..=6 {
+        talk(&mut all, &step(seq, 40 * seq as i32));
+        if seq == 3 || seq == 4 {
+            continue;
+        }
+        last = Some(talk(&mut gappy, &step(seq, 40 * seq as i32)));
+    }
+    assert_eq!(gappy.stats().out_of_order, 2);
+    match &last.unwrap()[..] {
+        [DeviceMsg::StepOutput(o)] => {
+            // Odometry integrates the cumulative counts: the distance since
+            // the first step (whose counts are the reference), gap or not.
+            let d = (o.odometry[0].powi(2) + o.odometry[1].powi(2)).sqrt();
+            let expect = (240.0 - 40.0) * AppConfig::default().robot.metres_per_tick();
+            assert!((d - expect).abs() < 1e-4, "{d} vs {expect}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn bad_setup_is_refused_and_changes_nothing() {
+    let mut node = Node::new();
+    set_up(&mut node);
+    let too_many = config(10_000);
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Configure(too_many))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::Capacity,
+            detail: 256
+        }]
+    ));
+    let mut bad = config(100);
+    bad.bearing_sigma_rad = f32::NAN;
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Configure(bad))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::InvalidConfig,
+            ..
+        }]
+    ));
+    // A landmark batch with one bad entry is refused whole.
+    let before = node.app().map().len();
+    let lms: Vec<WireLandmark, 32> = [
+        WireLandmark {
+            id: 40,
+            x: 1.0,
+            y: 1.0,
+            class: 0,
+        },
+        WireLandmark {
+            id: 41,
+            x: 1.0,
+            y: 1.0,
+            class: 9,
+        },
+    ]
+    .into_iter()
+    .collect();
+    assert!(matches!(
+        talk(&mut node, &HostMsg::AddLandmarks { landmarks: lms })[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::InvalidMap,
+            detail: 1
+        }]
+    ));
+    assert_eq!(node.app().map().len(), before);
+    // An empty waypoint plan cannot start.
+    talk(&mut node, &HostMsg::SetPlan(WirePlanHeader::Waypoints));
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Reset)[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::InvalidPlan,
+            ..
+        }]
+    ));
+    // A bad dt is refused.
+    let mut node = Node::new();
+    set_up(&mut node);
+    let HostMsg::Step(mut s) = step(1, 0) else {
+        unreachable!()
+    };
+    s.dt_s = f32::NAN;
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Step(s))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::InvalidConfig,
+            ..
+        }]
+    ));
+}
+
+#[test]
+fn nan_bearings_and_unknown_classes_are_dropped_not_fatal() {
+    let mut node = Node::new();
+    set_up(&mut node);
+    let HostMsg::Step(mut s) = step(1, 0) else {
+        unreachable!()
+    };
+    s.detections[0].bearing_rad = f32::NAN;
+    s.detections[1].class = 200;
+    match &talk(&mut node, &HostMsg::Step(s))[..] {
+        [DeviceMsg::StepOutput(o)] => {
+            assert_eq!(o.used, 2);
+            assert_eq!(o.rejected, 2);
+            assert!(o.estimate.iter().all(|v| v.is_finite()));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn corrupt_frames_get_an_error_and_keep_the_state() {
+    let mut node = Node::new();
+    set_up(&mut node);
+    talk(&mut node, &step(1, 10));
+    let before = node.app().filter().xs().to_vec();
+    let mut f = frame(&step(2, 20));
+    f[7] ^= 0x10;
+    let mut out = std::vec::Vec::new();
+    node.receive(&f, &mut out).unwrap();
+    assert!(matches!(
+        answers(&out)[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::Crc,
+            ..
+        }]
+    ));
+    assert_eq!(node.app().filter().xs(), &before[..]);
+    assert_eq!(node.stats().crc_errors, 1);
+    // And the next good frame is taken.
+    assert!(matches!(
+        talk(&mut node, &step(2, 20))[..],
+        [DeviceMsg::StepOutput(_)]
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn garbage_never_panics_and_every_answer_decodes(
+        chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..700), 1..6)
+    ) {
+        let mut node = Node::new();
+        set_up(&mut node);
+        for c in &chunks {
+            let mut out = std::vec::Vec::new();
+            node.receive(c, &mut out).unwrap();
+            for f in out.split_inclusive(|b| *b == 0) {
+                prop_assert!(decode_device(&mut f.to_vec()).is_ok());
+            }
+        }
+        // The node still works after the garbage.
+        let mut out = std::vec::Vec::new();
+        node.receive(&[0], &mut out).unwrap();
+        let a = talk(&mut node, &HostMsg::GetStats);
+        prop_assert!(matches!(a[..], [DeviceMsg::Stats(_)]));
+    }
+
+    #[test]
+    fn mutated_steps_never_panic(seq in 1u32..4, flips in proptest::collection::vec((0usize..300, 0u8..8), 0..4)) {
+        let mut node = Node::new();
+        set_up(&mut node);
+        let mut f = frame(&step(seq, 7));
+        let n = f.len();
+        for (i, bit) in flips {
+            let i = i % (n - 1);
+            f[i] ^= 1 << bit;
+        }
+        let mut out = std::vec::Vec::new();
+        node.receive(&f, &mut out).unwrap();
+        prop_assert!(!out.is_empty());
+    }
+}
