@@ -155,6 +155,38 @@ impl<const W: usize> Plan<W> {
     }
 }
 
+/// The goals a [`Plan::Random`] draws, in order: uniform inside `bounds`
+/// shrunk by `margin_m`, from a generator seeded with `seed`. The driver
+/// takes them one by one; a host can list them to plot the route.
+#[derive(Clone, Debug)]
+pub struct RandomGoals {
+    bounds: Bounds,
+    margin_m: f32,
+    rng: XorShiftRng,
+}
+
+impl RandomGoals {
+    /// The goal sequence of a random plan.
+    pub fn new(bounds: Bounds, margin_m: f32, seed: u64) -> Self {
+        RandomGoals {
+            bounds,
+            margin_m,
+            rng: XorShiftRng::seed_from_u64(seed),
+        }
+    }
+}
+
+impl Iterator for RandomGoals {
+    type Item = (f32, f32);
+
+    fn next(&mut self) -> Option<(f32, f32)> {
+        let (b, m) = (self.bounds, self.margin_m);
+        let x = sampling::uniform_in(&mut self.rng, b.min_x + m, b.max_x - m);
+        let y = sampling::uniform_in(&mut self.rng, b.min_y + m, b.max_y - m);
+        Some((x, y))
+    }
+}
+
 /// Waypoint-following settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -234,7 +266,7 @@ pub struct Driver<const W: usize> {
     index: u32,
     elapsed_s: f32,
     goal: Option<(f32, f32)>,
-    rng: XorShiftRng,
+    goals: RandomGoals,
     done: bool,
 }
 
@@ -247,7 +279,7 @@ impl<const W: usize> Driver<W> {
             index: 0,
             elapsed_s: 0.0,
             goal: None,
-            rng: XorShiftRng::seed_from_u64(0),
+            goals: RandomGoals::new(Bounds::square(1.0), 0.0, 0),
             done: true,
         }
     }
@@ -263,8 +295,13 @@ impl<const W: usize> Driver<W> {
         self.elapsed_s = 0.0;
         self.done = matches!(plan, Plan::Idle);
         self.goal = None;
-        if let Plan::Random { seed, .. } = plan {
-            self.rng = XorShiftRng::seed_from_u64(seed);
+        if let Plan::Random {
+            bounds,
+            margin_m,
+            seed,
+        } = plan
+        {
+            self.goals = RandomGoals::new(bounds, margin_m, seed);
         }
         self.plan = plan;
     }
@@ -347,10 +384,7 @@ impl<const W: usize> Driver<W> {
                 let last = i + 1 == n;
                 self.steer(pose, goal, last)
             }
-            Plan::Random {
-                bounds, margin_m, ..
-            } => {
-                let (bounds, margin) = (*bounds, *margin_m);
+            Plan::Random { .. } => {
                 let reached = match self.goal {
                     Some(g) => within(pose, g, self.config.proximity_m),
                     None => true,
@@ -359,17 +393,7 @@ impl<const W: usize> Driver<W> {
                     if self.goal.is_some() {
                         self.index = self.index.saturating_add(1);
                     }
-                    let x = sampling::uniform_in(
-                        &mut self.rng,
-                        bounds.min_x + margin,
-                        bounds.max_x - margin,
-                    );
-                    let y = sampling::uniform_in(
-                        &mut self.rng,
-                        bounds.min_y + margin,
-                        bounds.max_y - margin,
-                    );
-                    self.goal = Some((x, y));
+                    self.goal = self.goals.next();
                 }
                 let goal = self.goal.unwrap_or((0.0, 0.0));
                 self.steer(pose, goal, false)
@@ -511,6 +535,12 @@ mod tests {
         }
         let g = d.goal().unwrap();
         assert!(g.0.abs() <= 45.0 && g.1.abs() <= 45.0);
+        // The goal is the one RandomGoals lists at the driver's index.
+        let Progress::Active { index } = d.progress() else {
+            unreachable!()
+        };
+        let listed = RandomGoals::new(b, 5.0, 42).nth(index as usize).unwrap();
+        assert_eq!(listed, g);
     }
 
     #[test]

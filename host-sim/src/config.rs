@@ -517,7 +517,8 @@ mod tests {
 
     #[test]
     fn validation_names_each_bad_input() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut SimConfig)>)> = vec![
+        type Mutation = Box<dyn Fn(&mut SimConfig)>;
+        let cases: Vec<(&str, Mutation)> = vec![
             (
                 "--particles must be at least 1",
                 Box::new(|c| c.particles = 0),

@@ -27,6 +27,54 @@ enum Command {
     /// Run one simulation in one of the seed's three modes.
     #[command(subcommand)]
     Run(RunMode),
+    /// Replay a recorded run (its dataset.jsonl) through the filter, without
+    /// the world, and check the trace it writes against the original.
+    ///
+    /// Example: host-sim replay out --target qemu
+    Replay {
+        /// The directory of the original run (with dataset.jsonl and
+        /// trace.csv), or the dataset file itself.
+        run: PathBuf,
+        #[command(flatten)]
+        firmware: FirmwareArgs,
+        /// Where to write the replay's outputs [default: RUN/replay-TARGET].
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum TargetArg {
+    /// The firmware's HIL node in-process, behind an in-memory link
+    /// carrying the same frames as the real one.
+    Sil,
+    /// The cross-compiled firmware in QEMU (mps2-an386, Cortex-M4F) over
+    /// its emulated UART.
+    Qemu,
+    /// The core called directly, no frames (benchmarks, cross-checks).
+    Direct,
+}
+
+/// Where the firmware runs.
+#[derive(Args, Debug)]
+struct FirmwareArgs {
+    /// Where the firmware runs [default: sil].
+    #[arg(long, value_enum, default_value = "sil")]
+    target: TargetArg,
+    /// The board ELF for --target qemu [default: build it].
+    #[arg(long, value_name = "ELF")]
+    firmware: Option<PathBuf>,
+}
+
+impl FirmwareArgs {
+    fn target(&self) -> host_sim::sim::Target {
+        use host_sim::sim::Target;
+        match self.target {
+            TargetArg::Sil => Target::Sil,
+            TargetArg::Qemu => Target::Qemu(self.firmware.clone()),
+            TargetArg::Direct => Target::Direct,
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -124,6 +172,12 @@ struct Common {
     /// Teleport the true robot to a random pose before this step.
     #[arg(long, value_name = "STEP")]
     kidnap_at: Option<u32>,
+    /// Faults on the link, e.g. "drop=0.02,flip=0.001,dup=0.01": per frame
+    /// a byte dropped, per byte a bit flipped, per frame sent twice.
+    #[arg(long, value_name = "SPEC")]
+    link_faults: Option<String>,
+    #[command(flatten)]
+    firmware: FirmwareArgs,
     /// No progress bar, even on a terminal.
     #[arg(long)]
     quiet: bool,
@@ -189,6 +243,20 @@ fn configure(mode: &RunMode) -> Result<(SimConfig, &Common), config::ConfigError
 
 fn run(mode: &RunMode) -> Result<String, String> {
     let (cfg, common) = configure(mode).map_err(|e| e.to_string())?;
+    let faults = match &common.link_faults {
+        Some(spec) => Some(host_sim::link::LinkFaults::parse(spec)?),
+        None => None,
+    };
+    let target = common.firmware.target();
+    if faults.is_some() && target == host_sim::sim::Target::Direct {
+        return Err("--link-faults needs a link: use --target sil or qemu".into());
+    }
+    if let Some(elf) = &common.firmware.firmware {
+        if !elf.is_file() {
+            return Err(format!("--firmware {}: no such file", elf.display()));
+        }
+    }
+    let opts = host_sim::sim::RunOptions { target, faults };
     let total = cfg.planned_steps();
     let bar = (!common.quiet && std::io::stderr().is_terminal() && total >= 200).then(|| {
         let b = indicatif::ProgressBar::new(u64::from(total));
@@ -206,18 +274,73 @@ fn run(mode: &RunMode) -> Result<String, String> {
             b.set_position(u64::from(k));
         }
     };
-    let rec = sim::run(&cfg, &mut tick).map_err(|e| e.to_string())?;
+    let out = sim::run_with(&cfg, &opts, &mut tick).map_err(|e| e.to_string())?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let completed = match cfg.mode {
-        Mode::Random => true,
-        _ => rec.steps.len() < total as usize || total == cfg.planned_steps(),
-    };
-    let summary = Summary::of(&rec, &cfg, completed);
-    output::write_all(&common.out, &rec, &cfg, &summary)
+    let summary = Summary::of_run(&out, &cfg, opts.target.name());
+    output::write_all(&common.out, &out.record, &cfg, &summary, Some(&out.dataset))
         .map_err(|e| format!("cannot write outputs to {}: {e}", common.out.display()))?;
-    Ok(summary.one_line(&common.out))
+    let mut line = summary.one_line(&common.out);
+    if let Some(l) = &out.link {
+        line.push_str(&format!(
+            "; link: {} steps lost, {} outputs lost",
+            l.host.steps_lost, l.host.outputs_lost
+        ));
+    }
+    Ok(line)
+}
+
+fn replay(
+    run: &std::path::Path,
+    fw: &FirmwareArgs,
+    out: Option<&PathBuf>,
+) -> Result<String, String> {
+    let (dir, data_path) = if run.is_dir() {
+        (run.to_path_buf(), run.join("dataset.jsonl"))
+    } else {
+        (
+            run.parent().map(PathBuf::from).unwrap_or_default(),
+            run.to_path_buf(),
+        )
+    };
+    let data = host_sim::dataset::Dataset::read(&data_path)?;
+    let target = fw.target();
+    let out_dir = out
+        .cloned()
+        .unwrap_or_else(|| dir.join(format!("replay-{}", target.name())));
+    let result = sim::replay(&data, &target).map_err(|e| e.to_string())?;
+    let cfg = &data.header.config;
+    let summary = Summary::of_run(&result, cfg, target.name());
+    output::write_all(&out_dir, &result.record, cfg, &summary, None)
+        .map_err(|e| format!("cannot write outputs to {}: {e}", out_dir.display()))?;
+    let original = dir.join("trace.csv");
+    let verdict = match std::fs::read_to_string(&original) {
+        Ok(orig) => {
+            let mine = output::trace_csv(&result.record);
+            if orig == mine {
+                format!("trace.csv identical to {}", original.display())
+            } else {
+                let line = orig
+                    .lines()
+                    .zip(mine.lines())
+                    .position(|(a, b)| a != b)
+                    .map_or(orig.lines().count().min(mine.lines().count()), |i| i);
+                return Err(format!(
+                    "replay trace differs from {} at line {}",
+                    original.display(),
+                    line + 1
+                ));
+            }
+        }
+        Err(_) => format!("no {} to compare with", original.display()),
+    };
+    Ok(format!(
+        "replayed {} steps on {}: {verdict}; wrote {}",
+        data.steps.len(),
+        target.name(),
+        out_dir.display()
+    ))
 }
 
 fn main() -> ExitCode {
@@ -248,6 +371,7 @@ fn main() -> ExitCode {
     };
     let result = match &cli.command {
         Command::Run(mode) => run(mode),
+        Command::Replay { run, firmware, out } => replay(run, firmware, out.as_ref()),
     };
     match result {
         Ok(line) => {

@@ -50,9 +50,20 @@ pub struct Summary {
     pub tempered_steps: u32,
     /// Steps that resampled.
     pub resampled_steps: u32,
+    /// Link counts of both ends (`sil` and `qemu` targets).
+    pub link: Option<crate::link::LinkReport>,
 }
 
 impl Summary {
+    /// The summary of a run's output on its target.
+    pub fn of_run(out: &crate::sim::RunOutput, cfg: &SimConfig, target: &str) -> Summary {
+        Summary {
+            target: target.to_string(),
+            link: out.link,
+            ..Summary::of(&out.record, cfg, out.plan_completed)
+        }
+    }
+
     /// Computes the summary of a run.
     pub fn of(rec: &RunRecord, cfg: &SimConfig, plan_completed: bool) -> Summary {
         let steps = &rec.steps;
@@ -60,7 +71,7 @@ impl Summary {
             // Last index whose error is at or above the threshold.
             match steps
                 .iter()
-                .rposition(|s| !(s.position_error_m < CONVERGED_M))
+                .rposition(|s| s.position_error_m.is_nan() || s.position_error_m >= CONVERGED_M)
             {
                 None if !steps.is_empty() => Some(0),
                 None => None,
@@ -95,6 +106,7 @@ impl Summary {
                 / steps.len().max(1) as f64,
             tempered_steps: steps.iter().filter(|s| s.stages > 0).count() as u32,
             resampled_steps: steps.iter().filter(|s| s.resampled).count() as u32,
+            link: None,
         }
     }
 
@@ -130,12 +142,12 @@ pub fn trace_csv(rec: &RunRecord) -> String {
     let mut s = String::from(
         "step,t_s,true_x,true_y,true_theta,odom_x,odom_y,odom_theta,est_x,est_y,est_theta,\
          position_error_m,heading_error_deg,n_eff,detections,est_sigma_x,est_sigma_y,\
-         est_sigma_theta,stages,resampled\n",
+         est_sigma_theta,stages,resampled,answered\n",
     );
     for r in &rec.steps {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.step,
             r.t_s as f32,
             r.truth.x,
@@ -156,6 +168,7 @@ pub fn trace_csv(rec: &RunRecord) -> String {
             r.cov[5].max(0.0).sqrt(),
             r.stages,
             u8::from(r.resampled),
+            u8::from(r.answered),
         );
     }
     s
@@ -170,12 +183,14 @@ pub fn map_csv(rec: &RunRecord) -> String {
     s
 }
 
-/// Writes every output of a run into `dir` and returns the paths written.
+/// Writes every output of a run into `dir` (the dataset too, if given) and
+/// returns the paths written.
 pub fn write_all(
     dir: &Path,
     rec: &RunRecord,
     cfg: &SimConfig,
     summary: &Summary,
+    dataset: Option<&crate::dataset::Dataset>,
 ) -> io::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut written = Vec::new();
@@ -197,6 +212,11 @@ pub fn write_all(
     )?;
     let json = serde_json::to_string_pretty(summary).map_err(io::Error::other)?;
     put("summary.json", &(json + "\n"))?;
+    if let Some(d) = dataset {
+        let p = dir.join("dataset.jsonl");
+        d.write(&p)?;
+        written.push(p);
+    }
     let figs = crate::plots::render_all(rec, dir).map_err(io::Error::other)?;
     written.extend(figs);
     Ok(written)

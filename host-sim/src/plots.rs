@@ -287,6 +287,7 @@ mod tests {
                 heading_error_rad: wrap(estimate.theta - truth.theta),
                 stages: 1,
                 resampled: k % 7 == 0,
+                answered: true,
                 goal: None,
                 step_us: 50.0,
             });

@@ -61,6 +61,8 @@ pub const BOARD_TARGET: &str = "thumbv7em-none-eabihf";
 
 /// The board binary's name.
 pub const BOARD_BIN: &str = "qemu-mps2-an386";
+/// The board's self-test binary (fixed filter scenario, then a UART echo).
+pub const SELFTEST_BIN: &str = "selftest";
 
 /// How the board is started and talked to.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -650,13 +652,19 @@ pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
             stderr: tail.join("\n"),
         });
     }
-    let elf = target_dir
-        .join(BOARD_TARGET)
-        .join(if release { "release" } else { "debug" })
-        .join(BOARD_BIN);
+    let elf = elf_path(release, BOARD_BIN)?;
     if elf.is_file() {
         Ok(elf)
     } else {
         Err(QemuError::Missing(elf))
     }
+}
+
+/// Where the board build puts binary `bin` (`BOARD_BIN` or `SELFTEST_BIN`).
+pub fn elf_path(release: bool, bin: &str) -> Result<PathBuf, QemuError> {
+    Ok(board_dir()?
+        .join("target")
+        .join(BOARD_TARGET)
+        .join(if release { "release" } else { "debug" })
+        .join(bin))
 }

@@ -45,6 +45,9 @@ pub struct StepRecord {
     pub stages: u8,
     /// Whether the filter resampled after the update.
     pub resampled: bool,
+    /// Whether this step's output reached the host (else the estimate is
+    /// the last one that did).
+    pub answered: bool,
     /// The driver's current goal, if it has one.
     pub goal: Option<(f32, f32)>,
     /// Wall time the firmware step took on the host, microseconds.

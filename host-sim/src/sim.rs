@@ -1,27 +1,79 @@
-//! The software-in-the-loop run: the firmware's [`App`] linked in-process,
-//! stepped against the simulated [`World`].
+//! A run: the simulated [`World`] against the firmware, on one of three
+//! targets, recorded as a [`RunRecord`] and a [`Dataset`].
 //!
-//! Each step the world produces what the hardware would read (encoder
-//! counts, detections), the app runs one control step on them, and the world
-//! applies the app's motor set-points for `dt`. Everything is recorded in a
-//! [`RunRecord`].
+//! - [`Target::Sil`] (the default): the firmware's HIL node linked
+//!   in-process, behind an in-memory link that carries the same encoded
+//!   frames as the real one; the only difference from `qemu` is the
+//!   processor.
+//! - [`Target::Qemu`]: the cross-compiled board firmware in QEMU, over its
+//!   emulated UART.
+//! - [`Target::Direct`]: the core's `App` called directly through the
+//!   simulated hardware traits, no frames (for benchmarks, and as a
+//!   cross-check that the link changes nothing).
+//!
+//! Each step the world produces what the hardware would read (cumulative
+//! encoder counts, detections), the firmware runs one control step on them,
+//! and the world applies the firmware's wheel set-points for `dt`. A step
+//! whose output is lost on the link keeps the last set-points (the motors
+//! hold them) and the last estimate in the trace.
 
 use crate::config::{Mode, SimConfig, MAX_PARTICLES, MAX_PLAN};
-use crate::record::{ParticleSnapshot, RunRecord, StepRecord};
+use crate::dataset::{Dataset, DetectionLine, Header, MapLine, StepLine};
+use crate::link::{
+    Client, FirmwareLinkStats, InProcess, LinkError, LinkFaults, LinkReport, QemuTransport,
+    StepResult,
+};
+use crate::record::{DetectionRecord, ParticleSnapshot, RunRecord, StepRecord};
 use crate::world::{stream_seed, SimEncoders, SimMotors, SimSensor, World};
 use firmware::app::{App, AppConfig, InitMode};
-use firmware::driver::{Plan, Progress};
-use firmware::map::Bounds;
+use firmware::driver::{Plan, RandomGoals};
+use firmware::hal::{Detections, EncoderCounts, WheelSpeeds};
+use firmware::hil::{detection, wire_detection, wire_output};
+use firmware::map::{Bounds, Landmark};
 use firmware::math::wrap_angle;
 use firmware::model::Pose;
+use hil_protocol::{StepInput, StepOutput};
 use std::fmt;
+use std::path::PathBuf;
 use std::time::Instant;
 
-/// Landmark capacity of the simulator's firmware build.
+/// Landmark capacity of the simulator's firmware builds.
 pub const LANDMARK_CAPACITY: usize = crate::config::MAX_LANDMARKS as usize;
 
 const DRIVER_STREAM: u64 = 0x6472_7600;
 const FILTER_STREAM: u64 = 0x7066_0000;
+
+/// Where the firmware runs.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Target {
+    /// The core called directly, no frames.
+    Direct,
+    /// The HIL node in-process, behind an in-memory link.
+    #[default]
+    Sil,
+    /// The board firmware in QEMU; `None` builds it.
+    Qemu(Option<PathBuf>),
+}
+
+impl Target {
+    /// The target's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Target::Direct => "direct",
+            Target::Sil => "sil",
+            Target::Qemu(_) => "qemu",
+        }
+    }
+}
+
+/// How to run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunOptions {
+    /// Where the firmware runs.
+    pub target: Target,
+    /// Faults injected on the link (`sil` and `qemu` only).
+    pub faults: Option<LinkFaults>,
+}
 
 /// A run that could not be carried out.
 #[derive(Debug)]
@@ -30,6 +82,10 @@ pub enum SimError {
     Config(String),
     /// The firmware step failed.
     Step(String),
+    /// The link to the firmware failed.
+    Link(LinkError),
+    /// QEMU could not be built or started.
+    Qemu(crate::qemu::QemuError),
 }
 
 impl fmt::Display for SimError {
@@ -37,14 +93,40 @@ impl fmt::Display for SimError {
         match self {
             SimError::Config(s) => write!(f, "configuration refused: {s}"),
             SimError::Step(s) => write!(f, "firmware step failed: {s}"),
+            SimError::Link(e) => write!(f, "{e}"),
+            SimError::Qemu(e) => write!(f, "{e}"),
         }
     }
 }
 
 impl std::error::Error for SimError {}
 
+impl From<LinkError> for SimError {
+    fn from(e: LinkError) -> Self {
+        match e {
+            LinkError::Refused { .. } | LinkError::Incompatible(_) => {
+                SimError::Config(e.to_string())
+            }
+            other => SimError::Link(other),
+        }
+    }
+}
+
 /// Per-step hook for progress reporting.
 pub type OnStep<'a> = &'a mut (dyn FnMut(u32, u32) + Send);
+
+/// Everything a run produced.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    /// The record for the writers and the figures.
+    pub record: RunRecord,
+    /// What the firmware received, for replay.
+    pub dataset: Dataset,
+    /// Both ends' link counts (`sil` and `qemu`).
+    pub link: Option<LinkReport>,
+    /// Whether the plan finished (always true in random mode).
+    pub plan_completed: bool,
+}
 
 /// The firmware configuration a simulation runs with.
 pub fn app_config(cfg: &SimConfig) -> AppConfig {
@@ -77,18 +159,240 @@ pub fn plan(cfg: &SimConfig) -> Result<Plan<MAX_PLAN>, SimError> {
     p.map_err(|e| SimError::Config(e.to_string()))
 }
 
-/// Runs a validated configuration to the end (on a thread with a stack large
-/// enough for the biggest filter).
+/// The firmware as the run loop sees it, whatever the target.
+trait Firmware {
+    fn start(
+        &mut self,
+        cfg: &AppConfig,
+        bounds: &Bounds,
+        landmarks: &[Landmark],
+        plan: &Plan<MAX_PLAN>,
+    ) -> Result<(), SimError>;
+    fn step(&mut self, input: StepInput) -> Result<StepResult, SimError>;
+    fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError>;
+    fn report(&mut self) -> Option<LinkReport>;
+}
+
+/// The core called directly.
+struct Direct<const N: usize> {
+    app: Option<Box<App<N, LANDMARK_CAPACITY, MAX_PLAN>>>,
+}
+
+impl<const N: usize> Firmware for Direct<N> {
+    fn start(
+        &mut self,
+        cfg: &AppConfig,
+        bounds: &Bounds,
+        landmarks: &[Landmark],
+        plan: &Plan<MAX_PLAN>,
+    ) -> Result<(), SimError> {
+        let mut app =
+            Box::new(App::new(*cfg, *bounds).map_err(|e| SimError::Config(e.to_string()))?);
+        for lm in landmarks {
+            app.map_mut()
+                .push(*lm)
+                .map_err(|e| SimError::Config(format!("landmark {}: {e}", lm.id)))?;
+        }
+        app.set_plan(plan.clone());
+        app.reset().map_err(|e| SimError::Config(e.to_string()))?;
+        self.app = Some(app);
+        Ok(())
+    }
+
+    fn step(&mut self, input: StepInput) -> Result<StepResult, SimError> {
+        let app = self
+            .app
+            .as_mut()
+            .ok_or_else(|| SimError::Step("not started".into()))?;
+        let mut encoders = SimEncoders(EncoderCounts {
+            left: input.left_ticks,
+            right: input.right_ticks,
+        });
+        let mut dets = Detections::new();
+        let mut unknown = 0u16;
+        for d in &input.detections {
+            match detection(d) {
+                Some(d) if dets.push(d).is_ok() => {}
+                _ => unknown += 1,
+            }
+        }
+        let mut sensor = SimSensor(dets);
+        let mut motors = SimMotors(WheelSpeeds::STOP);
+        let mut o = app
+            .step(input.dt_s, &mut encoders, &mut sensor, &mut motors)
+            .map_err(|e| SimError::Step(format!("step {}: {e:?}", input.seq)))?;
+        o.update.rejected = o.update.rejected.saturating_add(unknown);
+        let plan_index = match o.progress {
+            firmware::driver::Progress::Active { index } => index,
+            firmware::driver::Progress::Done => u32::MAX,
+        };
+        Ok(StepResult {
+            output: Some(wire_output(input.seq, &o, plan_index, 0)),
+            delivered: true,
+        })
+    }
+
+    fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError> {
+        Ok(self.app.as_ref().map(|app| {
+            let f = app.filter();
+            ParticleSnapshot {
+                step: seq,
+                x: f.xs().to_vec(),
+                y: f.ys().to_vec(),
+                theta: f.thetas().to_vec(),
+                log_w: f.log_weights().to_vec(),
+            }
+        }))
+    }
+
+    fn report(&mut self) -> Option<LinkReport> {
+        None
+    }
+}
+
+/// A firmware node over a link (`sil` or `qemu`).
+struct Linked {
+    client: Client,
+    faults: LinkFaults,
+    particle_capacity: u32,
+}
+
+impl Linked {
+    fn new(client: Client, faults: LinkFaults) -> Self {
+        Linked {
+            client,
+            faults,
+            particle_capacity: 0,
+        }
+    }
+}
+
+impl Firmware for Linked {
+    fn start(
+        &mut self,
+        cfg: &AppConfig,
+        bounds: &Bounds,
+        landmarks: &[Landmark],
+        plan: &Plan<MAX_PLAN>,
+    ) -> Result<(), SimError> {
+        let hello = self.client.hello()?;
+        self.particle_capacity = hello.particle_capacity;
+        if cfg.particles > hello.particle_capacity {
+            return Err(SimError::Config(format!(
+                "--particles {} exceeds the firmware's capacity of {}",
+                cfg.particles, hello.particle_capacity
+            )));
+        }
+        if landmarks.len() > usize::from(hello.landmark_capacity) {
+            return Err(SimError::Config(format!(
+                "{} landmarks exceed the firmware's capacity of {}",
+                landmarks.len(),
+                hello.landmark_capacity
+            )));
+        }
+        self.client.start(cfg, bounds, landmarks, plan)?;
+        Ok(())
+    }
+
+    fn step(&mut self, input: StepInput) -> Result<StepResult, SimError> {
+        Ok(self.client.step(input)?)
+    }
+
+    fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError> {
+        Ok(self.client.particles(seq)?)
+    }
+
+    fn report(&mut self) -> Option<LinkReport> {
+        let firmware = self
+            .client
+            .firmware_stats()
+            .ok()
+            .flatten()
+            .map(FirmwareLinkStats::from);
+        Some(LinkReport {
+            faults: self.faults,
+            host: self.client.stats(),
+            firmware,
+        })
+    }
+}
+
+/// Runs a configuration in-process (`sil`, no faults) and returns its
+/// record.
 pub fn run(cfg: &SimConfig, on_step: OnStep<'_>) -> Result<RunRecord, SimError> {
+    run_with(cfg, &RunOptions::default(), on_step).map(|o| o.record)
+}
+
+/// Runs a validated configuration to the end on a target (on a thread with
+/// a stack large enough for the biggest filter).
+pub fn run_with(
+    cfg: &SimConfig,
+    opts: &RunOptions,
+    on_step: OnStep<'_>,
+) -> Result<RunOutput, SimError> {
     cfg.validate().map_err(|e| SimError::Config(e.0))?;
+    with_firmware(cfg.particles, cfg.seed, opts, |fw| {
+        drive(cfg, opts, fw, on_step)
+    })
+}
+
+/// Replays a dataset on a target (faults are not replayed: only the steps
+/// the firmware received are sent, as it received them).
+pub fn replay(data: &Dataset, target: &Target) -> Result<RunOutput, SimError> {
+    let cfg = &data.header.config;
+    let opts = RunOptions {
+        target: target.clone(),
+        faults: None,
+    };
+    with_firmware(cfg.particles, cfg.seed, &opts, |fw| replay_on(data, fw))
+}
+
+fn with_firmware<T: Send>(
+    particles: u32,
+    seed: u64,
+    opts: &RunOptions,
+    body: impl FnOnce(&mut dyn Firmware) -> Result<T, SimError> + Send,
+) -> Result<T, SimError> {
+    let faults = opts.faults.unwrap_or_default();
+    let link_faults = opts.faults.map(|f| (f, seed));
     std::thread::scope(|s| {
         std::thread::Builder::new()
             .name("sim".into())
             .stack_size(64 << 20)
-            .spawn_scoped(s, || match cfg.particles {
-                n if n <= 1024 => run_n::<1024>(cfg, on_step),
-                n if n <= 16_384 => run_n::<16_384>(cfg, on_step),
-                _ => run_n::<{ MAX_PARTICLES as usize }>(cfg, on_step),
+            .spawn_scoped(s, move || -> Result<T, SimError> {
+                match &opts.target {
+                    Target::Direct => match particles {
+                        n if n <= 1024 => body(&mut Direct::<1024> { app: None }),
+                        n if n <= 16_384 => body(&mut Direct::<16_384> { app: None }),
+                        _ => body(&mut Direct::<{ MAX_PARTICLES as usize }> { app: None }),
+                    },
+                    Target::Sil => {
+                        let transport: Box<dyn crate::link::Transport> = match particles {
+                            n if n <= 1024 => Box::new(InProcess::<1024>::new()),
+                            n if n <= 16_384 => Box::new(InProcess::<16_384>::new()),
+                            _ => Box::new(InProcess::<{ MAX_PARTICLES as usize }>::new()),
+                        };
+                        body(&mut Linked::new(
+                            Client::new(transport, link_faults),
+                            faults,
+                        ))
+                    }
+                    Target::Qemu(elf) => {
+                        let elf = match elf {
+                            Some(p) => p.clone(),
+                            None => crate::qemu::build_firmware(true).map_err(SimError::Qemu)?,
+                        };
+                        let board = crate::qemu::QemuBoard::launch(
+                            &elf,
+                            &crate::qemu::QemuOptions::default(),
+                        )
+                        .map_err(SimError::Qemu)?;
+                        let client = Client::new(Box::new(QemuTransport(board)), link_faults);
+                        // The board is killed when the client (and with it
+                        // the transport) is dropped, on success or error.
+                        body(&mut Linked::new(client, faults))
+                    }
+                }
             })
             .map_err(|e| SimError::Step(format!("cannot start the simulation thread: {e}")))?
             .join()
@@ -96,65 +400,193 @@ pub fn run(cfg: &SimConfig, on_step: OnStep<'_>) -> Result<RunRecord, SimError> 
     })
 }
 
-fn snapshot<const N: usize>(
-    app: &App<N, LANDMARK_CAPACITY, MAX_PLAN>,
-    step: u32,
-) -> ParticleSnapshot {
-    let f = app.filter();
-    ParticleSnapshot {
-        step,
-        x: f.xs().to_vec(),
-        y: f.ys().to_vec(),
-        theta: f.thetas().to_vec(),
-        log_w: f.log_weights().to_vec(),
+/// The goal the driver follows at a plan index, as the host can tell it.
+struct Goals {
+    random: Option<RandomGoals>,
+    listed: Vec<(f32, f32)>,
+    waypoints: Vec<(f32, f32)>,
+}
+
+impl Goals {
+    fn new(cfg: &SimConfig, plan: &Plan<MAX_PLAN>) -> Self {
+        let (random, waypoints) = match plan {
+            Plan::Random {
+                bounds,
+                margin_m,
+                seed,
+            } => (
+                Some(RandomGoals::new(*bounds, *margin_m, *seed)),
+                Vec::new(),
+            ),
+            _ => (None, cfg.waypoints.iter().map(|w| (w[0], w[1])).collect()),
+        };
+        Goals {
+            random,
+            listed: Vec::new(),
+            waypoints,
+        }
+    }
+
+    fn at(&mut self, out: Option<&StepOutput>) -> Option<(f32, f32)> {
+        let o = out?;
+        if o.has(StepOutput::FLAG_PLAN_DONE) {
+            return None;
+        }
+        let i = o.plan_index as usize;
+        match &mut self.random {
+            Some(gen) => {
+                while self.listed.len() <= i {
+                    self.listed.push(gen.next()?);
+                }
+                Some(self.listed[i])
+            }
+            None => self.waypoints.get(i).copied(),
+        }
     }
 }
 
-fn run_n<const N: usize>(cfg: &SimConfig, on_step: OnStep<'_>) -> Result<RunRecord, SimError> {
-    let mut world = World::new(cfg);
-    let mut app: Box<App<N, LANDMARK_CAPACITY, MAX_PLAN>> = Box::new(
-        App::new(app_config(cfg), world.bounds()).map_err(|e| SimError::Config(e.to_string()))?,
-    );
-    for lm in world.landmarks() {
-        app.map_mut()
-            .push(*lm)
-            .map_err(|e| SimError::Config(format!("landmark {}: {e}", lm.id)))?;
+fn pose3(p: [f32; 3]) -> Pose {
+    Pose {
+        x: p[0],
+        y: p[1],
+        theta: p[2],
     }
-    app.set_plan(plan(cfg)?);
-    app.reset().map_err(|e| SimError::Config(e.to_string()))?;
+}
 
-    let total = cfg.planned_steps();
-    let mut rec = RunRecord {
+/// What the host knows of a step besides the firmware's output.
+struct Observed {
+    seq: u32,
+    dt: f32,
+    truth: Pose,
+    detections: Vec<DetectionRecord>,
+    goal: Option<(f32, f32)>,
+    step_us: f64,
+}
+
+/// One trace row from the last output the host holds (the same function
+/// for a run and its replay, so the two write the same bytes).
+fn row(obs: Observed, last: Option<&StepOutput>, answered: bool) -> StepRecord {
+    let Observed {
+        seq,
+        dt,
+        truth,
+        detections,
+        goal,
+        step_us,
+    } = obs;
+    let nan3 = [f32::NAN; 3];
+    let estimate = pose3(last.map_or(nan3, |o| o.estimate));
+    StepRecord {
+        step: seq,
+        t_s: f64::from(seq) * f64::from(dt),
+        truth,
+        odometry: pose3(last.map_or(nan3, |o| o.odometry)),
+        estimate,
+        cov: last.map_or([f32::NAN; 6], |o| o.cov),
+        n_eff: last.map_or(f32::NAN, |o| o.n_eff),
+        detections,
+        position_error_m: estimate.distance_to(&truth),
+        heading_error_rad: wrap_angle(estimate.theta - truth.theta),
+        stages: last.map_or(0, |o| o.stages),
+        resampled: last.is_some_and(|o| o.has(StepOutput::FLAG_RESAMPLED)),
+        answered,
+        goal,
+        step_us,
+    }
+}
+
+fn new_record(
+    cfg: &SimConfig,
+    bounds: Bounds,
+    landmarks: Vec<Landmark>,
+    steps: usize,
+) -> RunRecord {
+    RunRecord {
         mode: cfg.mode.name().to_string(),
         seed: cfg.seed,
         dt_s: cfg.dt,
         fov_half_rad: (0.5 * cfg.fov_deg).to_radians(),
-        bounds: world.bounds(),
-        landmarks: world.landmarks().to_vec(),
+        bounds,
+        landmarks,
         waypoints: match cfg.mode {
             Mode::Chosen => cfg.waypoints.iter().map(|w| (w[0], w[1])).collect(),
             _ => Vec::new(),
         },
+        steps: Vec::with_capacity(steps),
+        snapshots: Vec::new(),
+    }
+}
+
+fn header(cfg: &SimConfig, opts: &RunOptions) -> Header {
+    Header {
+        format: crate::dataset::FORMAT.into(),
+        version: crate::dataset::VERSION,
+        target: opts.target.name().into(),
+        link_faults: opts
+            .faults
+            .filter(LinkFaults::any)
+            .map(|f| format!("drop={},flip={},dup={}", f.drop, f.flip, f.dup))
+            .unwrap_or_default(),
+        config: cfg.clone(),
+    }
+}
+
+fn drive(
+    cfg: &SimConfig,
+    opts: &RunOptions,
+    fw: &mut dyn Firmware,
+    on_step: OnStep<'_>,
+) -> Result<RunOutput, SimError> {
+    let mut world = World::new(cfg);
+    let plan = plan(cfg)?;
+    let bounds = world.bounds();
+    fw.start(&app_config(cfg), &bounds, world.landmarks(), &plan)?;
+
+    let total = cfg.planned_steps();
+    let mut rec = new_record(cfg, bounds, world.landmarks().to_vec(), total as usize);
+    let mut data = Dataset {
+        header: header(cfg, opts),
+        map: MapLine::new(&bounds, world.landmarks()),
         steps: Vec::with_capacity(total as usize),
-        snapshots: vec![snapshot(&app, 0)],
     };
-    let mut motors = SimMotors::default();
-    let mut sensor = SimSensor::default();
+    rec.snapshots.extend(fw.particles(0)?);
+    let mut goals = Goals::new(cfg, &plan);
+    let mut last: Option<StepOutput> = None;
+    let mut wheels = WheelSpeeds::STOP;
+    let mut sensor = Detections::new();
+    let mut completed = cfg.mode == Mode::Random;
     for k in 1..=total {
         if cfg.kidnap_at == Some(k) {
             world.kidnap();
         }
         let truth = world.truth();
-        let mut encoders = SimEncoders(world.encoder_counts());
-        let detections = world.sense(&mut sensor.0);
+        let counts = world.encoder_counts();
+        let detections = world.sense(&mut sensor);
+        let input = StepInput {
+            seq: k,
+            dt_s: cfg.dt,
+            left_ticks: counts.left,
+            right_ticks: counts.right,
+            sensor_error: None,
+            detections: sensor.iter().map(wire_detection).collect(),
+        };
+        data.steps.push(step_line(&input, truth, cfg.dt));
         let t0 = Instant::now();
-        let out = app
-            .step(cfg.dt, &mut encoders, &mut sensor, &mut motors)
-            .map_err(|e| SimError::Step(format!("step {k}: {e:?}")))?;
+        let res = fw.step(input)?;
         let step_us = t0.elapsed().as_secs_f64() * 1e6;
-        world.apply(motors.0, cfg.dt);
-
-        let goal = app.driver().goal();
+        if let Some(line) = data.steps.last_mut() {
+            line.delivered = res.delivered;
+            line.answered = res.output.is_some();
+        }
+        if let Some(o) = res.output {
+            wheels = WheelSpeeds {
+                left_mps: o.wheels[0],
+                right_mps: o.wheels[1],
+            };
+            last = Some(o);
+        }
+        world.apply(wheels, cfg.dt);
+        let goal = goals.at(last.as_ref());
         if cfg.mode == Mode::Random {
             if let Some(g) = goal {
                 if rec.waypoints.last() != Some(&g) {
@@ -162,31 +594,129 @@ fn run_n<const N: usize>(cfg: &SimConfig, on_step: OnStep<'_>) -> Result<RunReco
                 }
             }
         }
-        let est = out.estimate;
-        rec.steps.push(StepRecord {
-            step: k,
-            t_s: f64::from(k) * f64::from(cfg.dt),
+        let answered = res.output.is_some();
+        let obs = Observed {
+            seq: k,
+            dt: cfg.dt,
             truth,
-            odometry: out.odometry,
-            estimate: est.pose,
-            cov: est.cov,
-            n_eff: out.update.n_eff,
             detections,
-            position_error_m: est.pose.distance_to(&truth),
-            heading_error_rad: wrap_angle(est.pose.theta - truth.theta),
-            stages: out.update.stages,
-            resampled: out.update.resampled,
             goal,
             step_us,
-        });
-        let done = out.progress == Progress::Done && cfg.mode != Mode::Random;
-        if done || k == total || (cfg.snapshot_every > 0 && k % cfg.snapshot_every == 0) {
-            rec.snapshots.push(snapshot(&app, k));
+        };
+        rec.steps.push(row(obs, last.as_ref(), answered));
+        let done =
+            cfg.mode != Mode::Random && last.is_some_and(|o| o.has(StepOutput::FLAG_PLAN_DONE));
+        completed |= done;
+        let snap_due = cfg.snapshot_every > 0 && k % cfg.snapshot_every == 0;
+        if answered && (done || k == total || snap_due) {
+            rec.snapshots.extend(fw.particles(k)?);
         }
         on_step(k, total);
         if done {
             break;
         }
     }
-    Ok(rec)
+    Ok(RunOutput {
+        record: rec,
+        dataset: data,
+        link: fw.report(),
+        plan_completed: completed,
+    })
+}
+
+fn step_line(input: &StepInput, truth: Pose, dt: f32) -> StepLine {
+    StepLine {
+        seq: input.seq,
+        t_s: f64::from(input.seq) * f64::from(dt),
+        dt_s: f64::from(input.dt_s),
+        left_ticks: input.left_ticks,
+        right_ticks: input.right_ticks,
+        sensor_error: input.sensor_error,
+        detections: input
+            .detections
+            .iter()
+            .filter_map(detection)
+            .map(|d| DetectionLine {
+                bearing_rad: f64::from(d.bearing_rad),
+                class: d.class,
+                id: d.landmark_id,
+            })
+            .collect(),
+        delivered: true,
+        answered: true,
+        truth: [truth.x, truth.y, truth.theta].map(f64::from),
+    }
+}
+
+fn replay_on(data: &Dataset, fw: &mut dyn Firmware) -> Result<RunOutput, SimError> {
+    let cfg = &data.header.config;
+    let plan = plan(cfg)?;
+    let bounds = data.map.core_bounds();
+    let landmarks = data.map.core_landmarks();
+    fw.start(&app_config(cfg), &bounds, &landmarks, &plan)?;
+    let mut rec = new_record(cfg, bounds, landmarks, data.steps.len());
+    rec.snapshots.extend(fw.particles(0)?);
+    let mut goals = Goals::new(cfg, &plan);
+    let mut last: Option<StepOutput> = None;
+    let mut completed = cfg.mode == Mode::Random;
+    let total = data.steps.len();
+    for (i, s) in data.steps.iter().enumerate() {
+        let dets = s.core_detections();
+        let mut output = None;
+        let t0 = Instant::now();
+        if s.delivered {
+            let input = StepInput {
+                seq: s.seq,
+                dt_s: s.dt_s as f32,
+                left_ticks: s.left_ticks,
+                right_ticks: s.right_ticks,
+                sensor_error: s.sensor_error,
+                detections: dets.iter().map(wire_detection).collect(),
+            };
+            output = fw.step(input)?.output;
+        }
+        let step_us = t0.elapsed().as_secs_f64() * 1e6;
+        // What the original host saw: the output only if it was answered.
+        if s.answered {
+            match output {
+                Some(o) => last = Some(o),
+                None => {
+                    return Err(SimError::Step(format!(
+                        "step {}: the original run got an output, the replay none",
+                        s.seq
+                    )))
+                }
+            }
+        }
+        let records = dets
+            .iter()
+            .map(|d| DetectionRecord {
+                bearing_rad: d.bearing_rad,
+                class: d.class,
+                landmark_id: d.landmark_id,
+                true_bearing_rad: f32::NAN,
+            })
+            .collect();
+        let goal = goals.at(last.as_ref());
+        let obs = Observed {
+            seq: s.seq,
+            dt: s.dt_s as f32,
+            truth: s.truth(),
+            detections: records,
+            goal,
+            step_us,
+        };
+        rec.steps.push(row(obs, last.as_ref(), s.answered));
+        completed |=
+            cfg.mode != Mode::Random && last.is_some_and(|o| o.has(StepOutput::FLAG_PLAN_DONE));
+        if i + 1 == total && s.answered {
+            rec.snapshots.extend(fw.particles(s.seq)?);
+        }
+    }
+    Ok(RunOutput {
+        record: rec,
+        dataset: data.clone(),
+        link: fw.report(),
+        plan_completed: completed,
+    })
 }

@@ -2,7 +2,7 @@
 //! status.
 //!
 //! Builds `firmware/boards/qemu-mps2-an386` for thumbv7em-none-eabihf, boots
-//! it in `qemu-system-arm -machine mps2-an386 -icount shift=0` and checks
+//! its `selftest` binary in `qemu-system-arm -machine mps2-an386 -icount shift=0` and checks
 //!
 //! - that the estimate of the fixed filter scenario computed on the
 //!   emulated Cortex-M4F has the same `f32` bits as the same scenario
@@ -17,11 +17,7 @@
 //! (to anything but empty, `0` or `false`): in CI a missing QEMU fails.
 //! `scripts/ensure-qemu.sh` installs it.
 
-// Until host-sim's lib.rs declares `pub mod qemu;`, include the module by
-// path; then this becomes `use host_sim::qemu;`.
-#[path = "../../host-sim/src/qemu.rs"]
-#[allow(dead_code)]
-mod qemu;
+use host_sim::qemu;
 
 /// The scenario both sides run (the board's own file).
 #[path = "../../firmware/boards/qemu-mps2-an386/src/selftest.rs"]
@@ -61,7 +57,8 @@ fn firmware_elf() -> Option<&'static Path> {
             Err(e) => panic!("QEMU board tests cannot run: {e}"),
         }
         check_shared_crate_versions();
-        Some(qemu::build_firmware(true).unwrap_or_else(|e| panic!("{e}")))
+        qemu::build_firmware(true).unwrap_or_else(|e| panic!("{e}"));
+        Some(qemu::elf_path(true, qemu::SELFTEST_BIN).unwrap_or_else(|e| panic!("{e}")))
     })
     .as_deref()
 }

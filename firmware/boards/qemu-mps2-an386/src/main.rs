@@ -1,138 +1,57 @@
-//! # qemu-mps2-an386: the firmware on QEMU's Cortex-M4F board
+//! # qemu-mps2-an386: the HIL node
 //!
-//! The board `qemu-system-arm -machine mps2-an386` emulates: UART0 is the
-//! link to the host (a Unix socket in tests, the terminal under
-//! `cargo run`), semihosting carries diagnostics and the exit status,
-//! SysTick under `-icount shift=0` counts instructions.
-//!
-//! What it does now, until the HIL server loop replaces the echo:
-//!
-//! 1. Runs the fixed filter scenario of [`selftest`] on the M4F, timing it
-//!    with [`cycles`], and sends the estimate's bits over UART0 as one line
-//!    `XXXXXXXX YYYYYYYY TTTTTTTT\n`. The tick counts go to semihosting
-//!    stdout (`selftest: ticks=…`, `calibration: …`).
-//! 2. Echoes every byte it receives on UART0 until it receives `0x04`
-//!    (EOT, not echoed), then exits with success.
-//!
-//! Any panic prints its message on semihosting stderr and exits with
-//! failure; so does a HardFault.
+//! The core's `App` behind `hil-protocol` frames on UART0: every byte the
+//! host sends goes to a [`firmware::hil::HilNode`], every answer frame goes
+//! back out. The host (`host-sim --target qemu`) is the world and keeps the
+//! clock; the node never speaks unprompted. QEMU is ended by the host.
 #![no_std]
 #![no_main]
 
-mod cycles;
-mod selftest;
-mod uart;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::hprintln;
+use embedded_io::Read;
+use firmware::hil::HilNode;
+use qemu_mps2_an386::{fail, uart};
 
-use cortex_m_rt::{entry, exception, ExceptionFrame};
-use cortex_m_semihosting::{debug, heprintln, hprintln};
-use embedded_io::{Read, Write};
+/// Particle capacity of this build (the host's `--particles` may not exceed
+/// it; the node says so in its `Hello`).
+pub const PARTICLES: usize = 16_384;
+/// Landmark capacity.
+pub const LANDMARKS: usize = 256;
+/// Waypoint / command-segment capacity.
+pub const PLAN: usize = 1024;
 
-/// The byte that ends the echo session (ASCII EOT, Ctrl-D).
-const EOT: u8 = 0x04;
-
-/// Iterations of the calibration delay loop (`2n + 2` instructions).
-const CALIBRATION_LOOPS: u32 = 1_000_000;
+type Node = HilNode<PARTICLES, LANDMARKS, PLAN>;
 
 #[entry]
 fn main() -> ! {
-    let Some(core) = cortex_m::Peripherals::take() else {
-        fail("core peripherals taken twice");
-    };
     let Some(mut uart) = uart::Uart0::take() else {
         fail("UART0 taken twice");
     };
-    let clock = cycles::Cycles::start(core.SYST);
-
-    // Calibrate: a loop of known instruction count.
-    let t0 = clock.now();
-    cortex_m::asm::delay(CALIBRATION_LOOPS);
-    let calib = clock.now() - t0;
-    hprintln!(
-        "calibration: delay({}) = {} instructions -> {} ticks",
-        CALIBRATION_LOOPS,
-        2 * u64::from(CALIBRATION_LOOPS) + 2,
-        calib
-    );
-
-    let t0 = clock.now();
-    let bits = match selftest::selftest_estimate() {
-        Ok(bits) => bits,
-        Err(e) => {
-            heprintln!("selftest failed: {:?}", e);
-            exit(false);
-        }
+    // The node is large (the particle arrays): it lives in a static, not on
+    // the stack of `main`.
+    let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
+        fail("node taken twice");
     };
-    let ticks = clock.now() - t0;
     hprintln!(
-        "selftest: ticks={} (~{} instructions at {} per tick)",
-        ticks,
-        ticks * cycles::INSTRUCTIONS_PER_TICK,
-        cycles::INSTRUCTIONS_PER_TICK
+        "hil node: {} particles, {} landmarks, {} plan entries",
+        PARTICLES,
+        LANDMARKS,
+        PLAN
     );
-
-    if uart.write_all(&selftest::format_line(bits)).is_err() {
-        fail("UART0 write failed");
-    }
-    echo(&mut uart)
-}
-
-/// Echoes bytes until EOT, then exits with success.
-fn echo(uart: &mut uart::Uart0) -> ! {
-    let mut buf = [0u8; 16];
+    let mut buf = [0u8; 64];
     loop {
         let n = match uart.read(&mut buf) {
             Ok(n) => n,
             Err(e) => {
-                heprintln!("UART0 read: {}", e);
-                exit(false);
+                // An overrun loses bytes: the frame they were in fails its
+                // CRC and the node answers with an error. Carry on.
+                cortex_m_semihosting::heprintln!("UART0 read: {}", e);
+                continue;
             }
         };
-        let (data, eot) = match buf[..n].iter().position(|&b| b == EOT) {
-            Some(i) => (&buf[..i], true),
-            None => (&buf[..n], false),
-        };
-        if uart.write_all(data).is_err() {
+        if node.receive(&buf[..n], &mut uart).is_err() {
             fail("UART0 write failed");
         }
-        if eot {
-            // Let the last echoed byte leave before QEMU stops.
-            let _ = uart.flush();
-            exit(true);
-        }
     }
-}
-
-/// Ends the run through semihosting: QEMU exits with status 0 on success,
-/// 1 on failure.
-fn exit(success: bool) -> ! {
-    debug::exit(if success {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    // Only reached without a semihosting host (a debugger that resumed).
-    loop {
-        cortex_m::asm::bkpt();
-    }
-}
-
-/// Reports `why` on semihosting stderr and exits with failure.
-fn fail(why: &str) -> ! {
-    heprintln!("error: {}", why);
-    exit(false)
-}
-
-#[panic_handler]
-fn panic(info: &core::panic::PanicInfo) -> ! {
-    heprintln!("panic: {}", info);
-    exit(false)
-}
-
-#[exception]
-#[allow(unsafe_code)]
-// SAFETY: cortex-m-rt requires the HardFault handler to be an `unsafe fn`;
-// it only reads the stacked frame it is given and then exits.
-unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
-    heprintln!("HardFault: {:?}", frame);
-    exit(false)
 }
