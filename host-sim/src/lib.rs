@@ -8,7 +8,9 @@
 #![deny(unsafe_code)]
 
 pub mod config;
+pub mod dataset;
 pub mod eval;
+pub mod link;
 pub mod output;
 pub mod pcrb;
 pub mod plots;

@@ -321,7 +321,7 @@ pub struct Client {
     seed: u64,
     /// The fault generator of the exchange under way.
     rng: XorShiftRng,
-    /// Setup exchanges so far (keys their faults).
+    /// Setup and statistics exchanges so far (keys their faults).
     setups: u64,
     rx: FrameAccumulator<MAX_FRAME_LEN>,
     /// Raw bytes received past the last complete frame.
@@ -652,8 +652,10 @@ impl Client {
 
     /// The firmware's link counts (asked a few times through the faults).
     pub fn firmware_stats(&mut self) -> Result<Option<LinkStats>, LinkError> {
-        for attempt in 0..8 {
-            let (answers, _) = self.exchange(&HostMsg::GetStats, Some((3 << 40) | attempt))?;
+        for _ in 0..8 {
+            self.setups += 1;
+            let key = (3 << 40) | self.setups;
+            let (answers, _) = self.exchange(&HostMsg::GetStats, Some(key))?;
             for a in answers {
                 if let Ok(DeviceMsg::Stats(s)) = a {
                     return Ok(Some(s));

@@ -15,7 +15,12 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn run(args: &[&str], out: &Path) -> Output {
-    bin().args(args).arg("--out").arg(out).output().expect("binary runs")
+    bin()
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("binary runs")
 }
 
 #[test]
@@ -61,13 +66,25 @@ fn config_toml_reproduces_the_run() {
     let a = scratch("repro-a");
     let b = scratch("repro-b");
     let o = run(
-        &["run", "random", "--steps", "30", "--seed", "9", "--bearing-noise-deg", "3"],
+        &[
+            "run",
+            "random",
+            "--steps",
+            "30",
+            "--seed",
+            "9",
+            "--bearing-noise-deg",
+            "3",
+        ],
         &a,
     );
     assert!(o.status.success());
     let cfg = a.join("config.toml");
     let text = std::fs::read_to_string(&cfg).unwrap();
-    assert!(text.contains("slip_sigma") && text.contains("bearing_noise_deg = 3.0"), "{text}");
+    assert!(
+        text.contains("slip_sigma") && text.contains("bearing_noise_deg = 3.0"),
+        "{text}"
+    );
     let o = run(&["run", "random", "--config", cfg.to_str().unwrap()], &b);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(
@@ -85,7 +102,10 @@ fn chosen_and_specific_modes_take_lists_and_files() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let file = scratch("cmds.txt");
     std::fs::write(&file, "# v, w, t\n1,0,2\n0.5,0.5,2\n").unwrap();
-    let o = run(&["run", "specific", "--commands", file.to_str().unwrap()], &out);
+    let o = run(
+        &["run", "specific", "--commands", file.to_str().unwrap()],
+        &out,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     assert_eq!(trace.lines().count(), 41, "4 s at 0.1 s");
@@ -105,25 +125,50 @@ fn bad_input_is_one_line_non_zero_and_writes_nothing() {
         (vec!["run", "random", "--landmarks", "0"], "empty map"),
         (vec!["run", "random", "--landmarks", "1000"], "capacity"),
         (vec!["run", "random", "--map-half", "NaN"], "--map-half"),
-        (vec!["run", "random", "--bearing-noise-deg", "nan"], "--bearing-noise-deg"),
+        (
+            vec!["run", "random", "--bearing-noise-deg", "nan"],
+            "--bearing-noise-deg",
+        ),
         (vec!["run", "random", "--fov-deg", "720"], "--fov-deg"),
         (vec!["run", "random", "--dt", "0"], "--dt"),
         (vec!["run", "random", "--frobnicate"], "frobnicate"),
         (vec!["run", "chosen"], "--waypoints"),
         (vec!["run", "chosen", "--waypoints", "1,2;3"], "waypoint 2"),
-        (vec!["run", "chosen", "--waypoints", "1,2;NaN,3"], "not finite"),
-        (vec!["run", "chosen", "--waypoints", "1,2;99,3"], "outside the map"),
-        (vec!["run", "specific", "--commands", "1,0"], "command segment 1"),
-        (vec!["run", "specific", "--commands", "1,0,-2"], "negative duration"),
-        (vec!["run", "random", "--config", "/nonexistent/x.toml"], "cannot read config"),
-        (vec!["run", "random", "--config", bad_toml.to_str().unwrap()], "particels"),
+        (
+            vec!["run", "chosen", "--waypoints", "1,2;NaN,3"],
+            "not finite",
+        ),
+        (
+            vec!["run", "chosen", "--waypoints", "1,2;99,3"],
+            "outside the map",
+        ),
+        (
+            vec!["run", "specific", "--commands", "1,0"],
+            "command segment 1",
+        ),
+        (
+            vec!["run", "specific", "--commands", "1,0,-2"],
+            "negative duration",
+        ),
+        (
+            vec!["run", "random", "--config", "/nonexistent/x.toml"],
+            "cannot read config",
+        ),
+        (
+            vec!["run", "random", "--config", bad_toml.to_str().unwrap()],
+            "particels",
+        ),
     ];
     for (args, needle) in cases {
         let out = scratch("bad");
         let o = run(&args, &out);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{args:?} succeeded");
-        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{args:?}: not one line: {err}"
+        );
         assert!(err.contains(needle), "{args:?}: `{needle}` not in `{err}`");
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     }
@@ -140,7 +185,14 @@ fn help_explains_the_modes() {
     }
     let o = bin().args(["run", "random", "--help"]).output().unwrap();
     let h = String::from_utf8_lossy(&o.stdout);
-    for flag in ["--seed", "--particles", "--obs", "--fov-deg", "--config", "--out"] {
+    for flag in [
+        "--seed",
+        "--particles",
+        "--obs",
+        "--fov-deg",
+        "--config",
+        "--out",
+    ] {
         assert!(h.contains(flag), "{flag} missing from help");
     }
 }

@@ -14,7 +14,9 @@ fn default_random_runs_converge_from_a_global_start_for_seeds_1_to_10() {
             ..SimConfig::default()
         };
         let (_, s) = run_sil(&cfg);
-        let conv = s.converged_step.unwrap_or_else(|| panic!("seed {seed} never converged"));
+        let conv = s
+            .converged_step
+            .unwrap_or_else(|| panic!("seed {seed} never converged"));
         assert!(conv <= 100, "seed {seed}: converged at step {conv}");
         let p = s.position_rmse_m.unwrap();
         let h = s.heading_rmse_deg.unwrap();
@@ -36,7 +38,10 @@ fn obs_one_converges_for_most_seeds() {
         let (_, s) = run_sil(&cfg);
         converged += usize::from(s.converged_step.is_some());
     }
-    assert!(converged >= 7, "only {converged}/10 seeds converged with --obs one");
+    assert!(
+        converged >= 7,
+        "only {converged}/10 seeds converged with --obs one"
+    );
 }
 
 #[test]
@@ -87,7 +92,11 @@ fn specific_mode_drives_the_seeds_circle() {
     assert_eq!(rec.steps.len() as u32, ideal.planned_steps());
     // Half way round the truth is 10 m to the left of the start...
     let mid = &rec.steps[rec.steps.len() / 2];
-    assert!((mid.truth.y - 10.0).abs() < 0.1 && mid.truth.x.abs() < 0.3, "{:?}", mid.truth);
+    assert!(
+        (mid.truth.y - 10.0).abs() < 0.1 && mid.truth.x.abs() < 0.3,
+        "{:?}",
+        mid.truth
+    );
     // ...and with ideal motors the circle closes.
     let end = rec.steps.last().unwrap();
     assert!(end.truth.x.hypot(end.truth.y) < 0.2, "{:?}", end.truth);
