@@ -23,42 +23,20 @@ use host_sim::qemu;
 #[path = "../../firmware/boards/qemu-mps2-an386/src/selftest.rs"]
 mod selftest;
 
-use qemu::{QemuBoard, QemuError, QemuOptions};
+use qemu::{QemuBoard, QemuOptions};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-/// Whether we run in CI, where a missing QEMU is an error.
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
-}
-
-/// The firmware ELF, built once per test binary; `None` (after a loud
+/// The self-test ELF, built once per test binary; `None` (after a loud
 /// message) when QEMU is missing outside CI.
 fn firmware_elf() -> Option<&'static Path> {
     static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
     ELF.get_or_init(|| {
-        match qemu::find_qemu() {
-            Ok(_) => {}
-            Err(e @ QemuError::NotFound { .. }) if !in_ci() => {
-                // Straight to the stderr handle: the test harness captures
-                // `eprintln!`, and a skip must be seen.
-                let _ = writeln!(
-                    std::io::stderr(),
-                    "\n\
-                     ==================================================================\n\
-                     SKIPPING the QEMU board tests: {e}\n\
-                     (CI is not set; under CI a missing QEMU fails these tests)\n\
-                     ==================================================================\n"
-                );
-                return None;
-            }
-            Err(e) => panic!("QEMU board tests cannot run: {e}"),
-        }
+        let dir = tests::qemu_release_dir("board self-test")?;
         check_shared_crate_versions();
-        qemu::build_firmware(true).unwrap_or_else(|e| panic!("{e}"));
-        Some(qemu::elf_path(true, qemu::SELFTEST_BIN).unwrap_or_else(|e| panic!("{e}")))
+        Some(dir.join(qemu::SELFTEST_BIN))
     })
     .as_deref()
 }
