@@ -1,0 +1,107 @@
+//! HIL mode (feature `hil-link`): the host is the world. Every byte from
+//! USART2 (the ST-LINK virtual COM port) goes to a
+//! [`firmware::hil::HilNode`], every answer frame goes back out; the node
+//! never speaks unprompted. The motors stay stopped: the robot can sit on
+//! the bench.
+//!
+//! Once a second (TIM5 counts the time) the firmware logs at info the link
+//! counters, the filter's estimate once the host has configured and reset
+//! the node, and the real encoders' counts and camera parser's counters
+//! (turn a wheel by hand, hold a landmark in front of the camera: a bench
+//! check of the wiring while the host drives the filter).
+
+use crate::board::{Board, CameraReader, HIL_RX};
+use crate::robot;
+use crate::tick;
+use firmware::hal::WheelEncoders as _;
+use firmware::hil::HilNode;
+use robot_drivers::sensor::uart::UartCamera;
+
+type Node = HilNode<{ robot::PARTICLES }, { robot::LANDMARKS_CAP }, { robot::PLAN_CAP }>;
+
+/// Runs the node forever.
+pub fn run(board: Board) -> ! {
+    let Board {
+        mut encoders,
+        mut motors,
+        camera,
+        mut hil_tx,
+        mut led,
+    } = board;
+    let mut camera: UartCamera<CameraReader> = UartCamera::new(camera);
+    let _ = motors.stop();
+    // In a static: the node is ~25 KiB.
+    let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
+        crate::halt(defmt::intern!("HIL node"), "taken twice")
+    };
+    defmt::info!(
+        "hil-link: node of {} particles, {} landmarks, {} plan entries on USART2 at {} baud",
+        robot::PARTICLES,
+        robot::LANDMARKS_CAP,
+        robot::PLAN_CAP,
+        crate::board::HIL_BAUD
+    );
+    let mut buf = [0u8; 64];
+    let mut last_report = tick::now();
+    let mut last_frames = 0;
+    let mut slowest_us = 0u32;
+    loop {
+        let n = HIL_RX.pop_into(&mut buf);
+        if n > 0 {
+            let t0 = tick::cycles();
+            // The writer is infallible; the node answers every frame.
+            let Ok(()) = node.receive(&buf[..n], &mut hil_tx);
+            // A chunk that completes a Step frame includes the whole filter
+            // step (and the blocking transmission of the answer).
+            slowest_us = slowest_us.max(tick::cycles().wrapping_sub(t0) / tick::CYCLES_PER_US);
+        } else {
+            tick::sleep_unless(|| !HIL_RX.is_empty());
+        }
+        // Keep the camera's ring drained (its frames only feed the counters).
+        if camera.poll().is_err() {
+            defmt::warn!("camera: receive error (bytes lost or line error)");
+        }
+        let now = tick::now();
+        if now.wrapping_sub(last_report) >= tick::CONTROL_HZ {
+            last_report = now;
+            led.toggle();
+            let Ok(c) = encoders.read_counts();
+            defmt::info!(
+                "bench: encoders left={} right={} | camera {}",
+                c.left,
+                c.right,
+                camera.stats()
+            );
+            let s = node.stats();
+            let (full, overrun, line) = HIL_RX.losses();
+            if s.frames_ok != last_frames || full + overrun + line > 0 {
+                last_frames = s.frames_ok;
+                defmt::info!(
+                    "hil: frames ok={} crc={} decode={} overflow={} out_of_order={} | rx lost full={} overrun={} line={} | slowest chunk {}us",
+                    s.frames_ok,
+                    s.crc_errors,
+                    s.decode_errors,
+                    s.overflows,
+                    s.out_of_order,
+                    full,
+                    overrun,
+                    line,
+                    slowest_us
+                );
+                slowest_us = 0;
+                let app = node.app();
+                if app.is_ready() {
+                    let e = app.filter().estimate();
+                    defmt::info!(
+                        "hil: estimate x={} y={} th={} sxy={} n_eff={}",
+                        e.pose.x,
+                        e.pose.y,
+                        e.pose.theta,
+                        e.position_sigma(),
+                        e.n_eff
+                    );
+                }
+            }
+        }
+    }
+}

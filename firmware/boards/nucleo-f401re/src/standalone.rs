@@ -1,0 +1,125 @@
+//! Standalone mode: the real encoders, camera and motors, the map and plan
+//! of [`crate::mission`], one `App::step` per TIM5 period.
+//!
+//! Each step logs at info: the step number, the estimate (x, y, θ), its
+//! position and heading σ, N_eff, the detections used, the wheel
+//! set-points and the step's duration. Camera errors other than "no new
+//! frame" are logged at warn with the parser's counters (the core itself
+//! warns on every sensor error). A failed step stops the motors.
+
+use crate::board::{Board, CameraReader};
+use crate::mission;
+use crate::robot;
+use crate::tick;
+use firmware::app::App;
+use firmware::driver::{Plan, Progress};
+use firmware::hal::ErrorKind;
+use robot_drivers::sensor::uart::UartCamera;
+
+type MissionApp = App<{ robot::PARTICLES }, { robot::LANDMARKS_CAP }, { robot::PLAN_CAP }>;
+
+/// Why the mission could not start (the constants in `mission.rs`).
+#[derive(Clone, Copy, Debug, defmt::Format)]
+enum MissionError {
+    /// The app was set up twice.
+    Taken,
+    /// The configuration, map or reset was refused.
+    Config(firmware::app::ConfigError),
+    /// The map refused a landmark.
+    Map(firmware::map::MapError),
+    /// The plan was refused.
+    Plan(firmware::driver::DriverError),
+}
+
+/// The app in a static (it is ~22 KiB: in `.bss`, counted by the linker,
+/// not on the stack), configured from `mission.rs`.
+fn setup() -> Result<&'static mut MissionApp, MissionError> {
+    let app = cortex_m::singleton!(: MissionApp = MissionApp::unconfigured(mission::BOUNDS))
+        .ok_or(MissionError::Taken)?;
+    app.configure(mission::config())
+        .map_err(MissionError::Config)?;
+    let map = app.map_mut();
+    map.reset(mission::BOUNDS).map_err(MissionError::Map)?;
+    for l in mission::LANDMARKS {
+        map.push(l).map_err(MissionError::Map)?;
+    }
+    app.set_plan(Plan::waypoints(&mission::WAYPOINTS).map_err(MissionError::Plan)?);
+    app.reset().map_err(MissionError::Config)?;
+    Ok(app)
+}
+
+/// Runs the mission forever.
+pub fn run(board: Board) -> ! {
+    let Board {
+        mut encoders,
+        mut motors,
+        camera,
+        mut led,
+        ..
+    } = board;
+    let _ = motors.stop();
+    let app = match setup() {
+        Ok(app) => app,
+        Err(e) => {
+            let _ = motors.stop();
+            crate::halt(defmt::intern!("mission setup failed"), e)
+        }
+    };
+    let mut camera: UartCamera<CameraReader> = UartCamera::new(camera);
+    defmt::info!(
+        "standalone: {} particles (capacity {}), {} landmarks, {} waypoints, {} Hz",
+        mission::ACTIVE_PARTICLES,
+        robot::PARTICLES,
+        mission::LANDMARKS.len(),
+        mission::WAYPOINTS.len(),
+        tick::CONTROL_HZ
+    );
+
+    let mut last = tick::now();
+    let mut done_logged = false;
+    loop {
+        let now = tick::wait_for_tick(last);
+        let periods = now.wrapping_sub(last);
+        last = now;
+        if periods > 1 {
+            defmt::warn!("control loop overran by {} periods", periods - 1);
+        }
+        let dt = periods as f32 * tick::PERIOD_S;
+        let t0 = tick::cycles();
+        let result = app.step(dt, &mut encoders, &mut camera, &mut motors);
+        let us = tick::cycles().wrapping_sub(t0) / tick::CYCLES_PER_US;
+        led.toggle();
+        match result {
+            Ok(o) => {
+                let e = &o.estimate;
+                defmt::info!(
+                    "step {}: x={} y={} th={} sxy={} sth={} n_eff={} used={} wheels=({}, {}) {}us",
+                    o.step,
+                    e.pose.x,
+                    e.pose.y,
+                    e.pose.theta,
+                    e.position_sigma(),
+                    e.heading_sigma(),
+                    o.update.n_eff,
+                    o.update.used,
+                    o.wheels.left_mps,
+                    o.wheels.right_mps,
+                    us
+                );
+                if let Some(kind) = o.sensor_error {
+                    if kind != ErrorKind::NotReady {
+                        defmt::warn!("camera {}: parser {}", kind, camera.stats());
+                    }
+                }
+                if o.progress == Progress::Done && !done_logged {
+                    defmt::info!("plan done at step {}", o.step);
+                    done_logged = true;
+                }
+            }
+            Err(e) => {
+                defmt::warn!("step failed: {}; motors stopped", e);
+                let _ = motors.stop();
+            }
+        }
+    }
+}
