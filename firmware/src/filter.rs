@@ -51,7 +51,7 @@
 
 use crate::hal::{Detection, MAX_DETECTIONS};
 use crate::map::{Bounds, Class, Map};
-use crate::math::{self, wrap_angle, PI, TAU};
+use crate::math::{self, kernel, wrap_angle, PI, TAU};
 use crate::model::{Integration, Motion, MotionNoise, Pose};
 use crate::sampling;
 use heapless::Vec;
@@ -585,19 +585,31 @@ impl<const N: usize> ParticleFilter<N> {
         if !(motion.distance_m.is_finite() && motion.heading_change_rad.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let noise = self.config.motion;
-        let scheme = self.config.integration;
-        for i in 0..self.len {
-            let m = noise.sample(motion, rng);
-            let p = Pose {
-                x: self.x[i],
-                y: self.y[i],
-                theta: self.th[i],
-            }
-            .advance(m, scheme);
-            self.x[i] = p.x;
-            self.y[i] = p.y;
-            self.th[i] = p.theta;
+        let (sd, sr) = self.config.motion.sigmas(motion);
+        let half = match self.config.integration {
+            Integration::Euler => 0.0,
+            Integration::Midpoint => 0.5,
+        };
+        let (d, r) = (motion.distance_m, motion.heading_change_rad);
+        // One draw from the caller's generator keys this step's noise; each
+        // particle's pair of normals is a hash of (key, index), so the loop
+        // has no serial dependency and vectorises.
+        let key = rng.next_u32();
+        let n = self.len;
+        let (xs, ys, ths) = (&mut self.x[..n], &mut self.y[..n], &mut self.th[..n]);
+        for (i, ((x, y), th)) in xs
+            .iter_mut()
+            .zip(ys.iter_mut())
+            .zip(ths.iter_mut())
+            .enumerate()
+        {
+            let (n1, n2) = sampling::hashed_normals(key, i as u32);
+            let dd = d + sd * n1;
+            let dr = r + sr * n2;
+            let (s, c) = kernel::sin_cos(*th + half * dr);
+            *x += dd * c;
+            *y += dd * s;
+            *th = kernel::wrap(*th + dr);
         }
         Ok(())
     }
@@ -699,11 +711,11 @@ impl<const N: usize> ParticleFilter<N> {
         let m = max_of(&self.logw[..n]);
         let (mut sw, mut swl) = (0.0f32, 0.0f32);
         for i in 0..n {
-            let w = math::exp(self.logw[i] - m);
+            let w = kernel::exp_neg(self.logw[i] - m);
             let ll = f32::from_bits(self.scratch[i]);
             sw += w;
             // exp(-inf) = 0: particles out of the plane count as no match.
-            swl += w * math::exp(ll * inv_d);
+            swl += w * kernel::exp_neg(ll * inv_d);
         }
         let avg = swl / sw;
         if !avg.is_finite() {
@@ -791,7 +803,7 @@ impl<const N: usize> ParticleFilter<N> {
         let n = self.len;
         let m = max_of(&self.logw[..n]);
         for w in &mut self.logw[..n] {
-            *w = math::exp(*w - m);
+            *w = kernel::exp_neg(*w - m);
         }
     }
 
@@ -834,42 +846,80 @@ impl<const N: usize> ParticleFilter<N> {
             };
         }
         let m = max_of(&self.logw[..n]);
-        // Offsets from particle 0 keep the f32 sums small.
-        let (x0, y0) = (self.x[0], self.y[0]);
-        let (mut sw, mut sw2, mut sx, mut sy, mut sc, mut ss) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
-        for i in 0..n {
-            let w = math::exp(self.logw[i] - m);
-            sw += w;
-            sw2 += w * w;
-            sx += w * (self.x[i] - x0);
-            sy += w * (self.y[i] - y0);
-            sc += w * math::cos(self.th[i]);
-            ss += w * math::sin(self.th[i]);
+        // One pass, moments about particle 0 (small f32 sums); headings as
+        // residuals wrapped about particle 0's, plus the unit vectors for
+        // the circular mean. Lanes of LANES accumulators, summed in a fixed
+        // order, let the compiler vectorise the pass and keep every target's
+        // bits equal.
+        let (x0, y0, t0) = (self.x[0], self.y[0], self.th[0]);
+        let mut acc = [[0.0f32; LANES]; MOMENTS];
+        let (xs, ys, ts, ws) = (&self.x[..n], &self.y[..n], &self.th[..n], &self.logw[..n]);
+        let mut base = 0;
+        while base < n {
+            let len = LANES.min(n - base);
+            // Per-lane values (a lane past the end weighs nothing).
+            let (mut w, mut dx, mut dy, mut dt, mut c, mut s) = (
+                [0.0f32; LANES],
+                [0.0f32; LANES],
+                [0.0f32; LANES],
+                [0.0f32; LANES],
+                [0.0f32; LANES],
+                [0.0f32; LANES],
+            );
+            for l in 0..len {
+                let i = base + l;
+                w[l] = kernel::exp_neg(ws[i] - m);
+                dx[l] = xs[i] - x0;
+                dy[l] = ys[i] - y0;
+                dt[l] = kernel::wrap(ts[i] - t0);
+                (s[l], c[l]) = kernel::sin_cos(ts[i]);
+            }
+            for l in 0..LANES {
+                let (wx, wy, wt) = (w[l] * dx[l], w[l] * dy[l], w[l] * dt[l]);
+                acc[0][l] += w[l];
+                acc[1][l] += w[l] * w[l];
+                acc[2][l] += wx;
+                acc[3][l] += wy;
+                acc[4][l] += wt;
+                acc[5][l] += wx * dx[l];
+                acc[6][l] += wx * dy[l];
+                acc[7][l] += wx * dt[l];
+                acc[8][l] += wy * dy[l];
+                acc[9][l] += wy * dt[l];
+                acc[10][l] += wt * dt[l];
+                acc[11][l] += w[l] * c[l];
+                acc[12][l] += w[l] * s[l];
+            }
+            base += len;
         }
-        let mx = sx / sw;
-        let my = sy / sw;
-        let mth = math::atan2(ss, sc);
-        let mut c = [0.0f32; 6];
-        for i in 0..n {
-            let w = math::exp(self.logw[i] - m);
-            let dx = self.x[i] - x0 - mx;
-            let dy = self.y[i] - y0 - my;
-            let dt = wrap_angle(self.th[i] - mth);
-            c[0] += w * dx * dx;
-            c[1] += w * dx * dy;
-            c[2] += w * dx * dt;
-            c[3] += w * dy * dy;
-            c[4] += w * dy * dt;
-            c[5] += w * dt * dt;
+        let mut sum = [0.0f32; MOMENTS];
+        for (s, a) in sum.iter_mut().zip(&acc) {
+            *s = a.iter().sum();
         }
-        for v in &mut c {
-            *v /= sw;
-        }
+        let [sw, sw2, sx, sy, st, sxx, sxy, sxt, syy, syt, stt, sc, ss] = sum;
+        let (mx, my, mt) = (sx / sw, sy / sw, st / sw);
+        let c = [
+            sxx / sw - mx * mx,
+            sxy / sw - mx * my,
+            sxt / sw - mx * mt,
+            syy / sw - my * my,
+            syt / sw - my * mt,
+            stt / sw - mt * mt,
+        ];
+        // Variances cannot be negative; rounding can make them so.
+        let c = [
+            c[0].max(0.0),
+            c[1],
+            c[2],
+            c[3].max(0.0),
+            c[4],
+            c[5].max(0.0),
+        ];
         Estimate {
             pose: Pose {
                 x: x0 + mx,
                 y: y0 + my,
-                theta: mth,
+                theta: math::atan2(ss, sc),
             },
             cov: c,
             n_eff: sw * sw / sw2,
@@ -884,63 +934,121 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// Per-particle log-likelihoods into `scratch` (as f32 bits).
+    ///
+    /// Block by block: the block's heading unit vectors first, then for each
+    /// detection a branch-free pass over the block. The innovation comes
+    /// from dot and cross products of the measured direction (heading plus
+    /// bearing, by rotating the detection's unit vector) with the direction
+    /// to the landmark — no `atan2` per particle and detection (see
+    /// [`innovation_sq`]).
     fn log_likelihoods<const L: usize>(&mut self, assoc: &[Assoc], map: &Map<L>, lik: Lik) {
         let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
-        let fov = self.config.fov_half_rad;
+        let floor = match lik {
+            Lik::Robust(f) => f,
+            Lik::Gaussian => f32::NEG_INFINITY,
+        };
+        let fov = FovTest::new(self.config.fov_half_rad);
         // Class log-probabilities relative to a correct report.
         let c = self.config.class_confusion;
-        let confused = c > 0.0;
-        let same_class_ll = 0.0f32;
-        let other_class_ll = if confused {
+        let other_class_ll = if c > 0.0 {
             math::ln(0.5 * c / (1.0 - c))
         } else {
             f32::NEG_INFINITY
         };
-        for i in 0..self.len {
-            let (px, py, pth) = (self.x[i], self.y[i], self.th[i]);
-            let mut total = 0.0f32;
-            for a in assoc {
-                let term = match a.target {
-                    Target::Known { x, y } => {
-                        let e = wrap_angle(a.bearing - (math::atan2(y - py, x - px) - pth));
-                        -inv2var * e * e
+        let mut dets: Vec<(f32, f32, Target), MAX_DETECTIONS> = Vec::new();
+        for a in assoc {
+            let (sz, cz) = kernel::sin_cos(a.bearing);
+            let _ = dets.push((cz, sz, a.target));
+        }
+        let n = self.len;
+        let mut cs = [0.0f32; BLOCK];
+        let mut sn = [0.0f32; BLOCK];
+        let mut acc = [0.0f32; BLOCK];
+        let mut best = [0.0f32; BLOCK];
+        let mut start = 0;
+        while start < n {
+            let len = BLOCK.min(n - start);
+            let xs = &self.x[start..start + len];
+            let ys = &self.y[start..start + len];
+            // The block's positions and heading unit vectors, padded with
+            // zeros (padding lanes are computed and ignored).
+            let mut bx = [0.0f32; BLOCK];
+            let mut by = [0.0f32; BLOCK];
+            bx[..len].copy_from_slice(xs);
+            by[..len].copy_from_slice(ys);
+            let mut bt = [0.0f32; BLOCK];
+            bt[..len].copy_from_slice(&self.th[start..start + len]);
+            for k in 0..BLOCK {
+                let (s, c) = kernel::sin_cos(bt[k]);
+                sn[k] = s;
+                cs[k] = c;
+                acc[k] = 0.0;
+            }
+            for &(cz, sz, target) in &dets {
+                match target {
+                    Target::Known { x: lx, y: ly } => {
+                        // A full block has a constant trip count (the
+                        // compiler vectorises it without a remainder).
+                        let term = |k: usize, acc: &mut [f32; BLOCK]| {
+                            let ux = cs[k] * cz - sn[k] * sz;
+                            let uy = sn[k] * cz + cs[k] * sz;
+                            let g = innovation_sq(ux, uy, lx - bx[k], ly - by[k]);
+                            acc[k] += (-inv2var * g).max(floor);
+                        };
+                        if len == BLOCK {
+                            for k in 0..BLOCK {
+                                term(k, &mut acc);
+                            }
+                        } else {
+                            for k in 0..len {
+                                term(k, &mut acc);
+                            }
+                        }
                     }
                     Target::Class(class) => {
-                        // Best landmark this particle would see, weighing its
-                        // class by how likely it is reported as `class`.
-                        let mut best = f32::NEG_INFINITY;
+                        best[..len].fill(f32::NEG_INFINITY);
                         for lm in map.iter() {
                             let class_ll = if lm.class == class {
-                                same_class_ll
-                            } else if confused {
+                                0.0
+                            } else if other_class_ll > f32::NEG_INFINITY {
                                 other_class_ll
                             } else {
                                 continue;
                             };
-                            let pred = wrap_angle(math::atan2(lm.y - py, lm.x - px) - pth);
-                            if math::abs(pred) > fov {
-                                continue;
+                            for k in 0..len {
+                                let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
+                                let ux = cs[k] * cz - sn[k] * sz;
+                                let uy = sn[k] * cz + cs[k] * sz;
+                                let g = innovation_sq(ux, uy, dx, dy);
+                                let seen = fov.contains(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
+                                let v = if seen {
+                                    class_ll - inv2var * g
+                                } else {
+                                    f32::NEG_INFINITY
+                                };
+                                best[k] = best[k].max(v);
                             }
-                            let e = wrap_angle(a.bearing - pred);
-                            best = best.max(class_ll - inv2var * e * e);
                         }
-                        if best == f32::NEG_INFINITY {
-                            // None in view: as bad as the worst innovation.
-                            best = -inv2var * PI * PI;
+                        // None in view: as bad as the worst innovation.
+                        let worst = -2.0 * inv2var;
+                        for k in 0..len {
+                            let b = if best[k] == f32::NEG_INFINITY {
+                                worst
+                            } else {
+                                best[k]
+                            };
+                            acc[k] += b.max(floor);
                         }
-                        best
                     }
-                };
-                total += match lik {
-                    Lik::Robust(floor) => term.max(floor),
-                    Lik::Gaussian => term,
-                };
+                }
             }
-            // A particle thrown out of the plane carries no weight.
-            if !(px.is_finite() && py.is_finite()) {
-                total = f32::NEG_INFINITY;
+            for k in 0..len {
+                // A particle thrown out of the plane carries no weight.
+                let ok = xs[k].is_finite() && ys[k].is_finite();
+                let v = if ok { acc[k] } else { f32::NEG_INFINITY };
+                self.scratch[start + k] = v.to_bits();
             }
-            self.scratch[i] = total.to_bits();
+            start += len;
         }
     }
 
@@ -1066,29 +1174,42 @@ fn max_of(v: &[f32]) -> f32 {
 /// Effective sample size of `logw + beta × ll` (ll as f32 bits; `None`
 /// means none).
 fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
-    let val = |i: usize| match ll {
-        Some(ll) => logw[i] + beta * f32::from_bits(ll[i]),
-        None => logw[i],
+    // Two specialised loops (no branch inside), each vectorisable.
+    let (s1, s2) = match ll {
+        Some(ll) => {
+            let ll = &ll[..logw.len()];
+            let v = |(w, l): (&f32, &u32)| *w + beta * f32::from_bits(*l);
+            let m = logw.iter().zip(ll).map(v).fold(f32::NEG_INFINITY, f32::max);
+            if !m.is_finite() {
+                return 0.0;
+            }
+            lane_sums2(logw.iter().zip(ll).map(|p| kernel::exp_neg(v(p) - m)))
+        }
+        None => {
+            let m = max_of(logw);
+            if !m.is_finite() {
+                return 0.0;
+            }
+            lane_sums2(logw.iter().map(|w| kernel::exp_neg(*w - m)))
+        }
     };
-    let mut m = f32::NEG_INFINITY;
-    for i in 0..logw.len() {
-        m = m.max(val(i));
-    }
-    if !m.is_finite() {
-        return 0.0;
-    }
-    let (mut s1, mut s2) = (0.0f32, 0.0f32);
-    for i in 0..logw.len() {
-        let w = math::exp(val(i) - m);
-        s1 += w;
-        s2 += w * w;
-    }
     let e = s1 * s1 / s2;
     if e.is_finite() {
         e
     } else {
         0.0
     }
+}
+
+/// `(Σw, Σw²)` over the weights, in [`LANES`] interleaved partial sums
+/// added in a fixed order: vectorisable, and the same bits everywhere.
+fn lane_sums2(weights: impl Iterator<Item = f32>) -> (f32, f32) {
+    let (mut a, mut b) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for (i, w) in weights.enumerate() {
+        a[i % LANES] += w;
+        b[i % LANES] += w * w;
+    }
+    (a.iter().sum(), b.iter().sum())
 }
 
 /// How many copies of each particle a resampling of `n_out` draws keeps,
@@ -1233,6 +1354,61 @@ fn copy_by_counts(x: &mut [f32], y: &mut [f32], th: &mut [f32], counts: &mut [u3
         }
     }
     next
+}
+
+/// Particles per block of the likelihood pass (its stack arrays).
+const BLOCK: usize = 64;
+/// Accumulator lanes of the estimate pass.
+const LANES: usize = 8;
+/// Moments the estimate pass accumulates.
+const MOMENTS: usize = 13;
+
+/// A generalised squared innovation between the measured direction `u`
+/// (unit) and the direction `d` to the landmark, without `atan2`:
+/// `sin² e` while the landmark is ahead of the measured direction
+/// (`u·d > 0`), `2 − sin² e` behind it. It equals `e²` to within `e⁴/3`
+/// (0.7% at 8°, where the robust floor takes over anyway), grows
+/// monotonically with `|e|` up to 2 at `e = π`, and costs one division.
+#[inline(always)]
+pub fn innovation_sq(ux: f32, uy: f32, dx: f32, dy: f32) -> f32 {
+    let dot = ux * dx + uy * dy;
+    let cross = ux * dy - uy * dx;
+    let q = cross * cross / (dx * dx + dy * dy);
+    if dot > 0.0 {
+        q
+    } else {
+        2.0 - q
+    }
+}
+
+/// Whether a direction lies inside the field of view, from its component
+/// along the heading `along` and its squared length `r2`: `cos(bearing) ≥
+/// cos(fov)` without a square root.
+#[derive(Clone, Copy, Debug)]
+struct FovTest {
+    all_round: bool,
+    cos_fov: f32,
+}
+
+impl FovTest {
+    fn new(half: f32) -> Self {
+        FovTest {
+            all_round: half >= PI,
+            cos_fov: math::cos(half),
+        }
+    }
+
+    #[inline(always)]
+    fn contains(&self, along: f32, r2: f32) -> bool {
+        let c = self.cos_fov;
+        let sq = along * along;
+        self.all_round
+            || if c >= 0.0 {
+                along >= 0.0 && sq >= c * c * r2
+            } else {
+                along >= 0.0 || sq <= c * c * r2
+            }
+    }
 }
 
 #[cfg(test)]

@@ -111,3 +111,132 @@ pub fn wrap_angle(a: f32) -> f32 {
 pub fn abs(x: f32) -> f32 {
     libm::fabsf(x)
 }
+
+/// Branch-free `f32` kernels for the per-particle loops.
+///
+/// libm's functions handle every input (NaN, huge arguments, subnormals)
+/// with branches and calls the compiler cannot vectorise across particles.
+/// The loops over particles only ever see headings in `[-π, π]` and
+/// log-weights `≤ 0`, so these kernels do the same job with a fixed
+/// sequence of IEEE additions and multiplications (Cephes' polynomials,
+/// about one ulp): the compiler vectorises them, and since no step is fused
+/// or reassociated, every target computes the same bits.
+///
+/// # Examples
+///
+/// ```
+/// use firmware::math::kernel;
+/// let (s, c) = kernel::sin_cos(0.5);
+/// assert!((s - 0.5f32.sin()).abs() < 2e-7 && (c - 0.5f32.cos()).abs() < 2e-7);
+/// assert!((kernel::exp_neg(-1.0) - (-1.0f32).exp()).abs() < 2e-7);
+/// ```
+pub mod kernel {
+    /// Adding and subtracting this rounds an `f32` of magnitude below 2²²
+    /// to the nearest integer (ties to even), without a branch.
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23
+
+    /// `round(x)` for `|x| < 2²²`.
+    #[inline(always)]
+    fn round(x: f32) -> f32 {
+        (x + ROUND) - ROUND
+    }
+
+    /// Sine and cosine of `x` for `x` in `[-2π, 2π]` (headings, and a
+    /// heading plus a bearing).
+    #[inline(always)]
+    pub fn sin_cos(x: f32) -> (f32, f32) {
+        // x = k·π/2 + r with |r| ≤ π/4; π/2 split in three for an exact
+        // reduction (Cody–Waite, Cephes' DP1..DP3 doubled).
+        let k = round(x * core::f32::consts::FRAC_2_PI);
+        let r = ((x - k * 1.570_312_5) - k * 4.837_513e-4) - k * 7.549_79e-8;
+        let z = r * r;
+        let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+        let c =
+            1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+        // Quadrant: swap for odd k, negate by bit 1.
+        let q = k as i32;
+        let (sin, cos) = if q & 1 == 0 { (s, c) } else { (c, -s) };
+        if q & 2 == 0 {
+            (sin, cos)
+        } else {
+            (-sin, -cos)
+        }
+    }
+
+    /// `a` wrapped to `[-π, π]`, for `|a| < 3π`; equal to
+    /// [`super::wrap_angle`] there.
+    #[inline(always)]
+    pub fn wrap(a: f32) -> f32 {
+        a - core::f32::consts::TAU * round(a * (1.0 / core::f32::consts::TAU))
+    }
+
+    /// `e^x` for `x ≤ 0`; `0` below `-87` (where `e^x` would be subnormal).
+    #[inline(always)]
+    pub fn exp_neg(x: f32) -> f32 {
+        let x = x.max(-87.0);
+        let n = round(x * core::f32::consts::LOG2_E);
+        let r = (x - n * 0.693_359_4) - n * -2.121_944_4e-4;
+        let z = r * r;
+        let p = (((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r
+            + 4.166_579_6e-2)
+            * r
+            + 1.666_666_5e-1)
+            * r
+            + 5.000_000_1e-1)
+            * z
+            + r
+            + 1.0;
+        // p · 2^n, n in [-126, 0]: build 2^n from its exponent bits.
+        let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+        let y = p * scale;
+        if x <= -87.0 {
+            0.0
+        } else {
+            y
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::kernel;
+    use super::*;
+
+    #[test]
+    fn kernel_sin_cos_is_within_two_ulp_scale_on_two_turns() {
+        let mut worst = 0.0f64;
+        let n = 200_000;
+        for i in 0..=n {
+            let x = -2.0 * TAU + 4.0 * TAU * i as f32 / n as f32;
+            let (s, c) = kernel::sin_cos(x);
+            let (es, ec) = (f64::from(x).sin(), f64::from(x).cos());
+            worst = worst
+                .max((f64::from(s) - es).abs())
+                .max((f64::from(c) - ec).abs());
+        }
+        assert!(worst < 2.5e-7, "worst error {worst}");
+    }
+
+    #[test]
+    fn kernel_exp_is_accurate_for_log_weights() {
+        let mut worst_rel = 0.0f64;
+        for i in 0..=100_000 {
+            let x = -86.5 * i as f32 / 100_000.0;
+            let e = f64::from(x).exp();
+            let got = f64::from(kernel::exp_neg(x));
+            worst_rel = worst_rel.max(((got - e) / e).abs());
+        }
+        assert!(worst_rel < 3e-7, "worst relative error {worst_rel}");
+        assert_eq!(kernel::exp_neg(0.0), 1.0);
+        assert_eq!(kernel::exp_neg(-100.0), 0.0);
+        assert_eq!(kernel::exp_neg(f32::NEG_INFINITY), 0.0);
+    }
+
+    #[test]
+    fn kernel_wrap_matches_wrap_angle() {
+        for i in 1..60_000 {
+            let a = -3.0 * PI + 6.0 * PI * i as f32 / 60_000.0;
+            assert_eq!(kernel::wrap(a), wrap_angle(a), "{a}");
+        }
+    }
+}

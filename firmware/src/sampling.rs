@@ -66,6 +66,41 @@ pub fn gaussian<R: Rng + ?Sized>(rng: &mut R, sigma: f32) -> f32 {
     }
 }
 
+/// Mixes a 32-bit word (Wellons' `lowbias32`: every input bit affects every
+/// output bit).
+#[inline(always)]
+pub fn mix32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
+}
+
+/// An approximately standard normal variate from 32 random bits: the
+/// Irwin–Hall sum of its four bytes, centred and scaled (mean 0, variance
+/// 1, bounded at ±3.45: it models noise, not tail events).
+#[inline(always)]
+pub fn irwin_hall(h: u32) -> f32 {
+    let sum = (h & 0xff) + ((h >> 8) & 0xff) + ((h >> 16) & 0xff) + (h >> 24);
+    // Four uniform bytes: mean 4 · 127.5, variance 4 · (256² − 1) / 12.
+    (sum as f32 - 510.0) * (1.0 / 147.800_54)
+}
+
+/// Two approximately normal variates for item `i` of a batch keyed by
+/// `key`: hashes of `(key, 2i)` and `(key, 2i + 1)`, so a loop over items
+/// has no serial dependency (the caller draws `key` from its generator once
+/// per batch).
+#[inline(always)]
+pub fn hashed_normals(key: u32, i: u32) -> (f32, f32) {
+    const GOLDEN: u32 = 0x9e37_79b9;
+    let a = key.wrapping_add(i.wrapping_mul(2).wrapping_mul(GOLDEN));
+    (
+        irwin_hall(mix32(a)),
+        irwin_hall(mix32(a.wrapping_add(GOLDEN))),
+    )
+}
+
 /// An index in `0..n` (`n > 0`), by Lemire's multiply-shift (bias below
 /// `n / 2^32`, negligible at the sizes the core uses).
 #[inline]
@@ -92,6 +127,31 @@ mod tests {
         let var = s2 / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.02, "var {var}");
+    }
+
+    #[test]
+    fn hashed_normals_have_unit_moments_and_no_lag_correlation() {
+        let (mut s1, mut s2, mut s4, mut lag) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let n = 200_000u32;
+        let mut prev = 0.0f64;
+        for i in 0..n {
+            let (a, b) = hashed_normals(12345, i);
+            for v in [f64::from(a), f64::from(b)] {
+                s1 += v;
+                s2 += v * v;
+                s4 += v * v * v * v;
+                lag += v * prev;
+                prev = v;
+            }
+        }
+        let m = f64::from(2 * n);
+        assert!((s1 / m).abs() < 0.01, "mean {}", s1 / m);
+        assert!((s2 / m - 1.0).abs() < 0.01, "var {}", s2 / m);
+        // Irwin–Hall(4) kurtosis: 3 − 6/(5·4) = 2.7.
+        assert!((s4 / m - 2.7).abs() < 0.05, "kurtosis {}", s4 / m);
+        assert!((lag / m).abs() < 0.01, "lag-1 correlation {}", lag / m);
+        // Different keys give different streams.
+        assert_ne!(hashed_normals(1, 0), hashed_normals(2, 0));
     }
 
     #[test]
