@@ -107,6 +107,10 @@ pub struct FilterConfig {
     pub max_stages: u8,
     /// Roughening kernel width as a multiple of Silverman's bandwidth.
     pub roughening: f32,
+    /// Progressive-correction stages use the robust likelihood (outlier
+    /// floor) once the cloud's position spread is below this, metres; the
+    /// plain Gaussian above it.
+    pub robust_stages_below_m: f32,
     /// Probability that the sensor reports a wrong class; class association
     /// then weighs every landmark by how likely its class is to be reported
     /// as the one seen (0: only same-class landmarks are considered).
@@ -227,6 +231,7 @@ impl Default for FilterConfig {
             stage_ess: 0.5,
             max_stages: 8,
             roughening: 1.0,
+            robust_stages_below_m: 2.0,
             class_confusion: 0.0,
             recovery: Recovery::default(),
             kld: Kld::default(),
@@ -261,6 +266,9 @@ impl FilterConfig {
         }
         if !(self.roughening.is_finite() && self.roughening >= 0.0) {
             return Err(FilterError::InvalidConfig("roughening"));
+        }
+        if self.robust_stages_below_m.is_nan() || self.robust_stages_below_m < 0.0 {
+            return Err(FilterError::InvalidConfig("robust_stages_below_m"));
         }
         if !(self.class_confusion.is_finite() && (0.0..1.0).contains(&self.class_confusion)) {
             return Err(FilterError::InvalidConfig("class_confusion"));
@@ -655,10 +663,17 @@ impl<const N: usize> ParticleFilter<N> {
             self.apply(1.0);
             report.n_eff = full_ess;
         } else {
-            // Progressive correction on the Gaussian likelihood.
+            // Progressive correction: on the plain Gaussian likelihood while
+            // the cloud is spread (a smooth landscape to converge on), on the
+            // robust one once it has converged (so an outlier cannot drag it).
+            let lik = if self.position_spread() < self.config.robust_stages_below_m {
+                Lik::Robust(floor)
+            } else {
+                Lik::Gaussian
+            };
             let mut remaining = 1.0f32;
             while report.stages < self.config.max_stages && remaining > 0.0 {
-                self.log_likelihoods(&assoc, map, Lik::Gaussian);
+                self.log_likelihoods(&assoc, map, lik);
                 let beta = self.stage_beta(remaining);
                 self.apply(beta);
                 remaining = if beta >= remaining {
@@ -670,7 +685,7 @@ impl<const N: usize> ParticleFilter<N> {
                 report.n_eff = self.n_eff();
                 if remaining > 0.0 {
                     self.resample_to(self.len, rng);
-                    self.roughen(rng);
+                    self.roughen(map.bounds(), report.stages, rng);
                 }
             }
             report.dropped = remaining;
@@ -1092,9 +1107,20 @@ impl<const N: usize> ParticleFilter<N> {
         }
     }
 
+    /// Weighted standard deviation of the particle positions, metres.
+    fn position_spread(&self) -> f32 {
+        let e = self.estimate();
+        e.position_sigma()
+    }
+
     /// Jitters equally weighted particles with a Gaussian kernel of
-    /// Silverman's width for the cloud's spread in x, y and θ.
-    fn roughen<R: Rng + ?Sized>(&mut self, rng: &mut R) {
+    /// Silverman's width for the cloud's spread in x, y and θ, divided by
+    /// `√stage` (so the stages of one update together widen the cloud by a
+    /// bounded factor, about `1 + h²·ln(stages)`, not `(1 + h²)^stages`), and
+    /// keeps them inside the map grown by a tenth on each side: a single
+    /// bearing cannot narrow the cloud along its line of sight, and stage
+    /// after stage of jitter must not blow it up.
+    fn roughen<R: Rng + ?Sized>(&mut self, bounds: &Bounds, stage: u8, rng: &mut R) {
         let n = self.len;
         if n < 2 || self.config.roughening <= 0.0 {
             return;
@@ -1116,15 +1142,19 @@ impl<const N: usize> ParticleFilter<N> {
         let r = (math::sqrt(sc * sc + ss * ss) / nf).clamp(1e-6, 1.0);
         let sth = math::sqrt(-2.0 * math::ln(r)).min(PI);
         // Silverman, d = 3: (4 / (d + 2))^(1 / (d + 4)) n^(-1 / (d + 4)).
-        let h = self.config.roughening * 0.968_627 * math::exp(-math::ln(nf) / 7.0);
+        let h = self.config.roughening * 0.968_627 * math::exp(-math::ln(nf) / 7.0)
+            / math::sqrt(f32::from(stage.max(1)));
         let (hx, hy, hth) = (
             h * math::sqrt(var(sx, sxx)),
             h * math::sqrt(var(sy, syy)),
             h * sth,
         );
+        let (gx, gy) = (0.1 * bounds.width(), 0.1 * bounds.height());
+        let (lo_x, hi_x) = (bounds.min_x - gx, bounds.max_x + gx);
+        let (lo_y, hi_y) = (bounds.min_y - gy, bounds.max_y + gy);
         for i in 0..n {
-            self.x[i] += sampling::gaussian(rng, hx);
-            self.y[i] += sampling::gaussian(rng, hy);
+            self.x[i] = (self.x[i] + sampling::gaussian(rng, hx)).clamp(lo_x, hi_x);
+            self.y[i] = (self.y[i] + sampling::gaussian(rng, hy)).clamp(lo_y, hi_y);
             self.th[i] = wrap_angle(self.th[i] + sampling::gaussian(rng, hth));
         }
     }

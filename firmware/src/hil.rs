@@ -80,6 +80,7 @@ pub fn wire_config(c: &AppConfig) -> WireConfig {
         stage_ess: f.stage_ess,
         max_stages: f.max_stages,
         roughening: f.roughening,
+        robust_stages_below_m: f.robust_stages_below_m,
         class_confusion: f.class_confusion,
         recovery_alpha_slow: f.recovery.alpha_slow,
         recovery_alpha_fast: f.recovery.alpha_fast,
@@ -163,6 +164,7 @@ pub fn app_config(w: &WireConfig) -> Option<AppConfig> {
             stage_ess: w.stage_ess,
             max_stages: w.max_stages,
             roughening: w.roughening,
+            robust_stages_below_m: w.robust_stages_below_m,
             class_confusion: w.class_confusion,
             recovery: Recovery {
                 alpha_slow: w.recovery_alpha_slow,

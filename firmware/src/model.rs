@@ -336,11 +336,14 @@ pub struct MotionNoise {
 
 impl Default for MotionNoise {
     fn default() -> Self {
+        // Matched to host-sim's default world (2% wheel slip on a 0.3 m
+        // track, 0.5-tick miscounts), a little wider: the world implies
+        // 0.014 m/m and 0.094 rad/m (docs/ACCURACY.md).
         MotionNoise {
-            d_per_m: 0.05,
+            d_per_m: 0.02,
             d_per_rad: 0.005,
-            rad_per_rad: 0.05,
-            rad_per_m: 0.02,
+            rad_per_rad: 0.03,
+            rad_per_m: 0.12,
             floor_m: 0.002,
             floor_rad: 0.001,
         }

@@ -99,6 +99,9 @@ pub struct WireConfig {
     pub max_stages: u8,
     /// Roughening width, multiples of Silverman's bandwidth.
     pub roughening: f32,
+    /// Tempering stages use the robust likelihood below this position
+    /// spread, metres.
+    pub robust_stages_below_m: f32,
     /// Probability the sensor reports a wrong class (class association).
     pub class_confusion: f32,
     /// Augmented MCL: long-term smoothing per detection.
@@ -164,7 +167,7 @@ impl WireConfig {
         // filter
         + 13 * size::F32 + 3 * size::U8
         // filter: class confusion, recovery, KLD
-        + 9 * size::F32 + size::U8 + 2 * size::U32
+        + 10 * size::F32 + size::U8 + 2 * size::U32
         // driver
         + 6 * size::F32
         // app

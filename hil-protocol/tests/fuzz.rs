@@ -39,7 +39,7 @@ fn config() -> impl Strategy<Value = WireConfig> {
         (f3(), f3()).prop_map(|(pose, sigma)| WireInit::Around { pose, sigma }),
     ];
     (
-        vec(f(), 37),
+        vec(f(), 38),
         any::<(u32, u32, u64, u32, u32)>(),
         any::<[u8; 5]>(),
         init,
@@ -67,6 +67,7 @@ fn config() -> impl Strategy<Value = WireConfig> {
                 stage_ess: v[15],
                 max_stages: u[2],
                 roughening: v[16],
+                robust_stages_below_m: v[37],
                 class_confusion: v[28],
                 recovery_alpha_slow: v[29],
                 recovery_alpha_fast: v[30],

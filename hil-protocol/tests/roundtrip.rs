@@ -93,7 +93,7 @@ fn the_longest_messages_meet_the_bounds_exactly() {
     // The numbers SPEC.md states.
     assert_eq!(HostMsg::MAX_WIRE_LEN, 599);
     assert_eq!(DeviceMsg::MAX_WIRE_LEN, 529);
-    assert_eq!(WireConfig::MAX_WIRE_LEN, 208);
+    assert_eq!(WireConfig::MAX_WIRE_LEN, 212);
     assert_eq!(MAX_HOST_FRAME_LEN, 608);
     assert_eq!(MAX_DEVICE_FRAME_LEN, 538);
     assert_eq!(MAX_FRAME_LEN, 608);

@@ -27,6 +27,12 @@ enum Command {
     /// Run one simulation in one of the seed's three modes.
     #[command(subcommand)]
     Run(RunMode),
+    /// Run named scenarios over many seeds in parallel and compare the
+    /// filter with the posterior Cramér–Rao bound (writes eval.md, eval.csv
+    /// and figures).
+    ///
+    /// Example: host-sim eval --seeds 50 --scenarios default,kidnap
+    Eval(host_sim::eval::EvalArgs),
     /// Replay a recorded run (its dataset.jsonl) through the filter, without
     /// the world, and check the trace it writes against the original.
     ///
@@ -371,6 +377,7 @@ fn main() -> ExitCode {
     };
     let result = match &cli.command {
         Command::Run(mode) => run(mode),
+        Command::Eval(args) => host_sim::eval::eval_main(args),
         Command::Replay { run, firmware, out } => replay(run, firmware, out.as_ref()),
     };
     match result {
