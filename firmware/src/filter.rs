@@ -226,7 +226,10 @@ impl Default for FilterConfig {
             motion: MotionNoise::default(),
             integration: Integration::Midpoint,
             resampler: Resampler::Systematic,
-            resample_ess: 0.5,
+            // Resampling throws information away; with many informative
+            // detections a step it hardly matters, with one it does
+            // (docs/ACCURACY.md): resample only below a fifth.
+            resample_ess: 0.2,
             temper_ess: 0.1,
             stage_ess: 0.5,
             max_stages: 8,

@@ -22,7 +22,7 @@ pub fn default_config() -> WireConfig {
         motion_floor_rad: 0.001,
         integration: 1,
         resampler: 0,
-        resample_ess: 0.5,
+        resample_ess: 0.2,
         temper_ess: 0.1,
         stage_ess: 0.5,
         max_stages: 8,
