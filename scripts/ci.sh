@@ -21,6 +21,11 @@ for c in rustfmt clippy; do
 done
 if [ "$quick" = 0 ]; then
   scripts/ensure-qemu.sh
+  # llvm-size measures the boards' flash and RAM against their budgets.
+  if ! command -v llvm-size >/dev/null && ! command -v rust-size >/dev/null; then
+    if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq llvm; \
+    else sudo apt-get update -qq && sudo apt-get install -y -qq llvm; fi
+  fi
 fi
 
 step "format"
@@ -34,14 +39,23 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
 step "cross-compile the no_std crates"
 for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
-  cargo build --locked -p firmware -p hil-protocol --target "$t"
-  cargo build --locked -p firmware --target "$t" --features defmt,micromath
+  cargo build --locked -p firmware -p hil-protocol -p robot-drivers --target "$t"
+  cargo build --locked -p firmware --target "$t" --features defmt,micromath,hil
 done
 
-if [ "$quick" = 0 ] && [ -d firmware/boards/qemu-mps2-an386 ]; then
+if [ "$quick" = 0 ]; then
   step "board firmware: qemu-mps2-an386 (release, warnings denied)"
   (cd firmware/boards/qemu-mps2-an386 && cargo fmt --check && \
     cargo clippy --release --locked -- -D warnings && cargo build --release --locked)
+
+  step "board firmware: nucleo-f401re (release, warnings denied, size budget)"
+  (cd firmware/boards/nucleo-f401re && cargo fmt --check && \
+    cargo clippy --release --locked -- -D warnings && \
+    cargo clippy --release --locked --features hil-link -- -D warnings)
+  scripts/board-size-check.sh nucleo-f401re
+
+  step "fuzz target builds (run it with cargo +nightly fuzz run hil_node)"
+  (cd fuzz && cargo build --locked)
 fi
 
 step "tests"
