@@ -713,9 +713,15 @@ mod tests {
         let got = (0..20)
             .filter(|_| c.firmware_stats().unwrap().is_some())
             .count();
-        assert!(got >= 15, "only {got} of 20 statistics requests came through");
+        assert!(
+            got >= 15,
+            "only {got} of 20 statistics requests came through"
+        );
         let s = c.stats();
-        assert!(s.frames_corrupted_out > 0 && s.frames_duplicated > 0, "{s:?}");
+        assert!(
+            s.frames_corrupted_out > 0 && s.frames_duplicated > 0,
+            "{s:?}"
+        );
         assert!(s.answers_corrupted_in > 0, "{s:?}");
     }
 }
