@@ -139,11 +139,14 @@ pub struct SimConfig {
     pub snapshot_every: u32,
     /// Filter bearing σ in degrees, if not the sensor's own.
     pub filter_bearing_noise_deg: Option<f32>,
+    /// Filter class-confusion probability, if not the sensor's own.
+    pub filter_class_confusion: Option<f32>,
     /// World noise.
     pub world: WorldNoise,
     /// The robot.
     pub robot: DiffDrive,
-    /// Filter tuning (its bearing σ and field of view follow the sensor's).
+    /// Filter tuning (its bearing σ, field of view and class confusion
+    /// follow the sensor's).
     pub filter: FilterConfig,
     /// Waypoint follower.
     pub driver: DriverConfig,
@@ -171,6 +174,7 @@ impl Default for SimConfig {
             commands: Vec::new(),
             snapshot_every: 25,
             filter_bearing_noise_deg: None,
+            filter_class_confusion: None,
             world: WorldNoise::default(),
             robot: DiffDrive::default(),
             filter: FilterConfig::default(),
@@ -254,6 +258,11 @@ impl SimConfig {
                 "--bearing-noise-deg must be in [0, 90], got {}",
                 self.bearing_noise_deg
             ));
+        }
+        if let Some(p) = self.filter_class_confusion {
+            if !(p.is_finite() && (0.0..1.0).contains(&p)) {
+                return err(format!("filter_class_confusion must be in [0, 1), got {p}"));
+            }
         }
         if let Some(f) = self.filter_bearing_noise_deg {
             if !(f.is_finite() && f > 0.0 && f <= 90.0) {
@@ -367,7 +376,9 @@ impl SimConfig {
     }
 
     /// The filter configuration the firmware gets: the `[filter]` tuning with
-    /// the sensor's bearing σ and field of view.
+    /// the sensor's bearing σ, field of view and class-confusion rate (a
+    /// matched model; `filter_bearing_noise_deg` and `filter_class_confusion`
+    /// override the first and the last).
     pub fn filter_config(&self) -> FilterConfig {
         let sigma_deg = self
             .filter_bearing_noise_deg
@@ -377,6 +388,11 @@ impl SimConfig {
         FilterConfig {
             bearing_sigma_rad: sigma_deg.to_radians(),
             fov_half_rad: (0.5 * self.fov_deg).to_radians().min(core::f32::consts::PI),
+            // The filter's model needs a probability below 1.
+            class_confusion: self
+                .filter_class_confusion
+                .unwrap_or(self.class_confusion)
+                .min(0.99),
             ..self.filter
         }
     }
