@@ -276,17 +276,7 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
     /// Add landmarks with [`Self::map_mut`], set a plan, then [`Self::reset`].
     pub fn new(config: AppConfig, bounds: Bounds) -> Result<Self, ConfigError> {
         config.validate(N)?;
-        Ok(App {
-            config,
-            map: Map::new(bounds).map_err(ConfigError::Map)?,
-            filter: ParticleFilter::new(config.filter),
-            driver: Driver::new(config.driver),
-            odometry: Odometry::new(config.start_pose),
-            rng: XorShiftRng::seed_from_u64(config.seed),
-            detections: Detections::new(),
-            steps: 0,
-            ready: false,
-        })
+        Ok(Self::with(config, Map::new(bounds).map_err(ConfigError::Map)?))
     }
 
     /// An app with the default configuration (its particle count clamped to
@@ -301,6 +291,10 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
         // Invalid bounds leave the unit square; the node's ClearMap sets
         // real ones.
         let _ = map.reset(bounds);
+        Self::with(config, map)
+    }
+
+    fn with(config: AppConfig, map: Map<L>) -> Self {
         App {
             config,
             map,
