@@ -1,0 +1,271 @@
+//! The benchmark scenario: one fixed, seeded filter workload that the
+//! Cortex-M4F `bench` binary, `host-sim bench` and the criterion benches
+//! (`firmware/benches/filter_step.rs`) all run, so their numbers describe
+//! the same work. The host crates compile this very file with `#[path]`.
+//!
+//! The world: [`LANDMARKS`] landmarks placed by a seeded generator in a
+//! square of half-side [`MAP_HALF_M`]; the robot drives a circle of 10 m
+//! radius ([`STEP_MOTION`] every step) from [`START`]; each step the sensor
+//! reports `D` of the landmarks by id (ids `(7·step + k) mod 40`,
+//! `k < D`, so every landmark comes round), with 2° Gaussian bearing
+//! noise from its own seeded generator. The filter runs [`filter_config`]
+//! (the defaults, with the settings that shape the workload pinned, so
+//! tuning the defaults does not move the benchmark), is initialised around
+//! the true start and runs [`WARMUP_STEPS`] steps before anything is
+//! measured, so the numbers are those of a converged, tracking filter.
+//!
+//! One measured step is what [`firmware::app::App::step`] does to the
+//! filter: predict by the odometry, update by the detections (which
+//! resamples when the effective sample size runs low), estimate.
+//!
+//! It uses nothing but `firmware`, `rand_core`, `rand_xorshift` and `core`,
+//! so it builds for the board and for the host alike.
+
+use firmware::filter::{FilterConfig, FilterError, ParticleFilter, Resampler};
+use firmware::hal::{Detection, Detections, MAX_DETECTIONS};
+use firmware::map::{Bounds, Class, Landmark, Map};
+use firmware::math::{self, wrap_angle, PI};
+use firmware::model::{Integration, Motion, MotionNoise, Pose};
+use firmware::sampling;
+use rand_core::SeedableRng;
+use rand_xorshift::XorShiftRng;
+
+/// Landmarks on the map.
+pub const LANDMARKS: usize = 40;
+/// The map's capacity.
+pub const MAP_CAPACITY: usize = 64;
+/// Half the side of the square map, metres.
+pub const MAP_HALF_M: f32 = 50.0;
+/// Seed of the landmark placement.
+pub const MAP_SEED: u64 = 0xbe9c_0001;
+/// Seed of the sensor's bearing noise.
+pub const SENSOR_SEED: u64 = 0xbe9c_0002;
+/// Seed of the filter's generator.
+pub const FILTER_SEED: u64 = 0xbe9c_0003;
+/// Steps run before measuring.
+pub const WARMUP_STEPS: u32 = 20;
+/// The robot's motion every step (also the odometry the filter gets):
+/// 0.1 m and 0.01 rad, a circle of 10 m radius.
+pub const STEP_MOTION: Motion = Motion {
+    distance_m: 0.1,
+    heading_change_rad: 0.01,
+};
+/// Where the robot starts (the circle's centre is the origin).
+pub const START: Pose = Pose {
+    x: 0.0,
+    y: -10.0,
+    theta: 0.0,
+};
+/// Standard deviations of the initial cloud around [`START`].
+pub const INIT_SIGMA: [f32; 3] = [0.3, 0.3, 0.05];
+/// Standard deviation of the simulated bearing noise (the filter's own
+/// default), radians.
+pub const BEARING_SIGMA_RAD: f32 = 2.0 * PI / 180.0;
+
+/// The scenario's map type.
+pub type BenchMap = Map<MAP_CAPACITY>;
+
+/// The fixed map: [`LANDMARKS`] landmarks with ids `0..40`, uniformly
+/// placed in the inner 90% of the square, classes in turn.
+pub fn map() -> BenchMap {
+    let mut rng = XorShiftRng::seed_from_u64(MAP_SEED);
+    let mut map = BenchMap::new(Bounds::square(MAP_HALF_M)).expect("valid bounds");
+    let inner = 0.9 * MAP_HALF_M;
+    for id in 0..LANDMARKS {
+        let x = sampling::uniform_in(&mut rng, -inner, inner);
+        let y = sampling::uniform_in(&mut rng, -inner, inner);
+        let class = Class::ALL[id % Class::COUNT];
+        map.push(Landmark::new(id as u16, x, y, class))
+            .expect("distinct ids inside the bounds");
+    }
+    map
+}
+
+/// The simulated robot and its bearing sensor.
+#[derive(Clone, Debug)]
+pub struct World {
+    truth: Pose,
+    step: u32,
+    detections_per_step: usize,
+    rng: XorShiftRng,
+    out: Detections,
+}
+
+impl World {
+    /// The robot at [`START`], reporting `detections` landmarks a step (at
+    /// most [`LANDMARKS`]).
+    pub fn new(detections: usize) -> World {
+        World {
+            truth: START,
+            step: 0,
+            detections_per_step: detections.min(LANDMARKS).min(MAX_DETECTIONS),
+            rng: XorShiftRng::seed_from_u64(SENSOR_SEED),
+            out: Detections::new(),
+        }
+    }
+
+    /// The true pose.
+    pub fn truth(&self) -> Pose {
+        self.truth
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u32 {
+        self.step
+    }
+
+    /// Moves the robot one step, takes that step's readings (see
+    /// [`World::detections`]) and returns the odometry motion.
+    pub fn advance(&mut self, map: &BenchMap) -> Motion {
+        self.truth = self.truth.advance(STEP_MOTION, Integration::Midpoint);
+        self.step = self.step.wrapping_add(1);
+        self.out.clear();
+        let lms = map.landmarks();
+        for k in 0..self.detections_per_step {
+            let lm = &lms[(self.step as usize * 7 + k) % lms.len()];
+            let z = self.truth.bearing_to(lm.x, lm.y)
+                + sampling::gaussian(&mut self.rng, BEARING_SIGMA_RAD);
+            let _ = self
+                .out
+                .push(Detection::with_id(wrap_angle(z), lm.class, lm.id));
+        }
+        STEP_MOTION
+    }
+
+    /// The detections of the last [`World::advance`].
+    pub fn detections(&self) -> &[Detection] {
+        &self.out
+    }
+}
+
+/// The filter's settings: the defaults, with the bearing model, motion
+/// noise, integration and resampling pinned to fixed values (they decide
+/// how often the filter resamples and how wide the cloud is).
+pub fn filter_config() -> FilterConfig {
+    FilterConfig {
+        bearing_sigma_rad: BEARING_SIGMA_RAD,
+        outlier_prob: 0.02,
+        fov_half_rad: PI,
+        motion: MotionNoise {
+            d_per_m: 0.05,
+            d_per_rad: 0.005,
+            rad_per_rad: 0.05,
+            rad_per_m: 0.02,
+            floor_m: 0.002,
+            floor_rad: 0.001,
+        },
+        integration: Integration::Midpoint,
+        resampler: Resampler::Systematic,
+        resample_ess: 0.5,
+        ..FilterConfig::default()
+    }
+}
+
+/// The filter's generator, freshly seeded.
+pub fn filter_rng() -> XorShiftRng {
+    XorShiftRng::seed_from_u64(FILTER_SEED)
+}
+
+/// Everything one measured run adds up. Times are in the caller's clock
+/// units (nanoseconds on the host, SysTick ticks on the board).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Totals {
+    /// Measured steps.
+    pub steps: u32,
+    /// Time in `predict`.
+    pub predict: u64,
+    /// Time in `update` (resampling included).
+    pub update: u64,
+    /// Time in `estimate`.
+    pub estimate: u64,
+    /// Steps whose update resampled.
+    pub resampled: u32,
+    /// Steps whose update needed progressive correction.
+    pub staged: u32,
+    /// Steps whose update reinitialised the filter (a lost track: should
+    /// be 0).
+    pub reinitialised: u32,
+    /// Position error of the last estimate, millimetres.
+    pub position_error_mm: u32,
+}
+
+impl Totals {
+    /// Time in the whole step.
+    pub fn total(&self) -> u64 {
+        self.predict + self.update + self.estimate
+    }
+}
+
+/// A filter initialised for the scenario with `n` particles and run
+/// through the warm-up: the world, the map and the filter's generator to go
+/// on with.
+pub fn setup<const N: usize>(
+    pf: &mut ParticleFilter<N>,
+    n: usize,
+    detections: usize,
+) -> Result<(World, BenchMap, XorShiftRng), FilterError> {
+    pf.set_config(filter_config())?;
+    let mut rng = filter_rng();
+    pf.init_around(START, INIT_SIGMA, n, &mut rng)?;
+    let map = map();
+    let mut world = World::new(detections);
+    for _ in 0..WARMUP_STEPS {
+        let motion = world.advance(&map);
+        step(pf, motion, world.detections(), &map, &mut rng);
+    }
+    Ok((world, map, rng))
+}
+
+/// One filter step as [`firmware::app::App::step`] does it: predict,
+/// update (resampling when needed), estimate. Returns whether the update
+/// resampled.
+pub fn step<const N: usize>(
+    pf: &mut ParticleFilter<N>,
+    motion: Motion,
+    detections: &[Detection],
+    map: &BenchMap,
+    rng: &mut XorShiftRng,
+) -> bool {
+    let _ = pf.predict(motion, rng);
+    let report = pf.update(detections, map, rng).unwrap_or_default();
+    core::hint::black_box(pf.estimate());
+    report.resampled
+}
+
+/// Runs `steps` more steps, timing predict, update and estimate with
+/// `clock` (read four times a step; the world's own work is not timed).
+pub fn measure<const N: usize, C: FnMut() -> u64>(
+    pf: &mut ParticleFilter<N>,
+    world: &mut World,
+    map: &BenchMap,
+    rng: &mut XorShiftRng,
+    steps: u32,
+    mut clock: C,
+) -> Totals {
+    let mut t = Totals::default();
+    let mut last = None;
+    for _ in 0..steps {
+        let motion = world.advance(map);
+        let t0 = clock();
+        let _ = pf.predict(motion, rng);
+        let t1 = clock();
+        let report = pf.update(world.detections(), map, rng).unwrap_or_default();
+        let t2 = clock();
+        let est = core::hint::black_box(pf.estimate());
+        let t3 = clock();
+        t.predict += t1.wrapping_sub(t0);
+        t.update += t2.wrapping_sub(t1);
+        t.estimate += t3.wrapping_sub(t2);
+        t.resampled += u32::from(report.resampled);
+        t.staged += u32::from(report.stages > 0);
+        t.reinitialised += u32::from(report.reinitialised);
+        t.steps += 1;
+        last = Some(est);
+    }
+    if let Some(est) = last {
+        let truth = world.truth();
+        let (dx, dy) = (est.pose.x - truth.x, est.pose.y - truth.y);
+        t.position_error_mm = (math::sqrt(dx * dx + dy * dy) * 1000.0) as u32;
+    }
+    t
+}

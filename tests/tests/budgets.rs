@@ -1,0 +1,210 @@
+//! Performance budgets: the deterministic cost numbers of the firmware
+//! against `budgets.toml` at the repository root.
+//!
+//! Measured here, every one the same on every run and every host:
+//!
+//! - `qemu_libm` / `qemu_micromath`: instructions per particle-step of one
+//!   filter step (predict, update with resampling, estimate) for each case
+//!   of the board's `bench` binary, run in QEMU under `-icount shift=0`
+//!   (`host_sim::bench::run_qemu_bench`), with each math backend;
+//! - `board`: the HIL node ELF's `.text`, `.rodata` and static RAM, and the
+//!   Cortex-M4F's `size_of` of a 1000-particle node and filter;
+//! - `memory`: RAM bytes per particle, resampling scratch included.
+//!
+//! The test fails when any number is more than 10% over its budget (or has
+//! none), and prints the table of measured against budget either way. No
+//! wall-clock number is ever checked.
+//!
+//! Re-record (after an optimisation, say) with
+//! `UPDATE_BUDGETS=1 cargo test -p tests --test budgets`, which rewrites
+//! `budgets.toml` with what it measured (keeping budgets it could not
+//! measure, e.g. without QEMU).
+//!
+//! Without `qemu-system-arm` the QEMU numbers are skipped loudly, unless
+//! `CI` is set: in CI a missing QEMU fails.
+
+use firmware::filter::ParticleFilter;
+use host_sim::bench::{self, MathBackend, Metrics};
+use host_sim::qemu;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+fn budgets_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("budgets.toml")
+}
+
+fn updating() -> bool {
+    std::env::var("UPDATE_BUDGETS").is_ok_and(|v| !v.is_empty() && v != "0")
+}
+
+/// Straight to the stderr handle: the harness captures `eprintln!`, and the
+/// table must be seen.
+fn say(text: &str) {
+    let _ = writeln!(std::io::stderr(), "{text}");
+}
+
+#[test]
+fn a_particle_takes_at_most_20_bytes() {
+    // Five words a particle (x, y, θ, log-weight, scratch for likelihoods
+    // and replication counts) plus a fixed header of configuration and
+    // counters.
+    const N: usize = 1 << 20;
+    let size = std::mem::size_of::<ParticleFilter<N>>();
+    assert!(
+        size <= 20 * N + 1024,
+        "ParticleFilter<{N}> is {size} bytes: {:.3} bytes a particle",
+        size as f64 / N as f64
+    );
+    assert!(bench::host_memory().ram_bytes_per_particle <= 20.001);
+}
+
+fn set(m: &mut Metrics, section: &str, name: &str, v: f64) {
+    m.entry(section.to_string())
+        .or_default()
+        .insert(name.to_string(), v);
+}
+
+fn measure_qemu(dir: &Path, measured: &mut Metrics) {
+    let report =
+        bench::run_qemu_bench(&dir.join(bench::BENCH_BIN)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(report.math, MathBackend::Libm);
+    for c in &report.cases {
+        assert_eq!(
+            c.totals.reinitialised, 0,
+            "the scenario lost track at {} particles",
+            c.particles
+        );
+    }
+    bench::qemu_metrics(&report, measured);
+    for (name, key) in [
+        ("node_1000_particles_bytes", "hil_node_1024_64_64"),
+        ("particle_filter_1024_bytes", "particle_filter_1024"),
+    ] {
+        let v = *report
+            .sizes
+            .get(key)
+            .unwrap_or_else(|| panic!("the bench binary printed no {key}"));
+        set(measured, "board", name, v as f64);
+    }
+    let node = bench::elf_sizes(&dir.join(qemu::BOARD_BIN)).unwrap_or_else(|e| panic!("{e}"));
+    set(measured, "board", "hil_node_text_bytes", node.text as f64);
+    set(
+        measured,
+        "board",
+        "hil_node_rodata_bytes",
+        node.rodata as f64,
+    );
+    set(
+        measured,
+        "board",
+        "hil_node_static_ram_bytes",
+        node.static_ram() as f64,
+    );
+
+    // The micromath build (its own target directory; about 45 s from cold).
+    let mm_dir = bench::build_board(MathBackend::Micromath).unwrap_or_else(|e| panic!("{e}"));
+    let mm =
+        bench::run_qemu_bench(&mm_dir.join(bench::BENCH_BIN)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(mm.math, MathBackend::Micromath);
+    bench::qemu_metrics(&mm, measured);
+}
+
+fn rustc_version() -> String {
+    std::process::Command::new(std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into()))
+        .arg("-V")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map_or_else(
+            || "rustc (unknown version)".into(),
+            |s| s.trim().to_string(),
+        )
+}
+
+#[test]
+fn costs_stay_within_budget() {
+    let mut measured = Metrics::new();
+    let mem = bench::host_memory();
+    set(
+        &mut measured,
+        "memory",
+        "ram_bytes_per_particle",
+        (mem.ram_bytes_per_particle * 1000.0).round() / 1000.0,
+    );
+    let qemu_ran = match tests::qemu_release_dir("budgets") {
+        Some(dir) => {
+            measure_qemu(dir, &mut measured);
+            true
+        }
+        None => false,
+    };
+
+    let path = budgets_path();
+    let budgets = if path.is_file() {
+        bench::read_budgets(&path).unwrap_or_else(|e| panic!("{e}"))
+    } else {
+        Metrics::new()
+    };
+    let rows = bench::compare_budgets(&measured, &budgets);
+    let table = bench::budget_table(&rows);
+
+    if updating() {
+        // Keep what could not be measured this time.
+        let mut next = budgets.clone();
+        for (section, entries) in &measured {
+            let s = next.entry(section.clone()).or_default();
+            for (name, v) in entries {
+                s.insert(name.clone(), *v);
+            }
+        }
+        let header = [
+            "Performance budgets: deterministic numbers only (QEMU instruction",
+            "counts under -icount shift=0, ELF section sizes, type sizes), each",
+            "\"lower is better\". `cargo test -p tests --test budgets` fails when a",
+            "measured number is more than 10% over its budget here.",
+            "",
+            "Re-record: UPDATE_BUDGETS=1 cargo test -p tests --test budgets",
+            "(docs/BENCHMARKS.md says what each number is).",
+            "",
+            "[qemu_libm], [qemu_micromath]: instructions per particle-step,",
+            "  instructions_per_particle_step_p<particles>_d<detections>.",
+            "[board]: the HIL node ELF (qemu-mps2-an386) and size_of on the M4F.",
+            "[memory]: RAM bytes per particle, resampling scratch included.",
+        ];
+        let recorded = format!("Recorded with {}.", rustc_version());
+        let mut lines: Vec<&str> = header.to_vec();
+        lines.push("");
+        lines.push(&recorded);
+        std::fs::write(&path, bench::format_budgets(&lines, &next))
+            .unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+        say(&format!(
+            "\nUPDATE_BUDGETS: wrote {}{}\n{table}",
+            path.display(),
+            if qemu_ran {
+                ""
+            } else {
+                " (QEMU numbers not measured: kept as they were)"
+            }
+        ));
+        return;
+    }
+
+    say(&format!(
+        "\nbudgets ({}), tolerance {:.0}%:\n{table}",
+        path.display(),
+        bench::BUDGET_TOLERANCE * 100.0
+    ));
+    let failed: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.fails())
+        .map(|r| r.name.as_str())
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "over budget (or without one): {}; if this is intended, re-record with \
+         UPDATE_BUDGETS=1 cargo test -p tests --test budgets",
+        failed.join(", ")
+    );
+}
