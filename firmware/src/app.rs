@@ -276,7 +276,10 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
     /// Add landmarks with [`Self::map_mut`], set a plan, then [`Self::reset`].
     pub fn new(config: AppConfig, bounds: Bounds) -> Result<Self, ConfigError> {
         config.validate(N)?;
-        Ok(Self::with(config, Map::new(bounds).map_err(ConfigError::Map)?))
+        Ok(Self::with(
+            config,
+            Map::new(bounds).map_err(ConfigError::Map)?,
+        ))
     }
 
     /// An app with the default configuration (its particle count clamped to

@@ -33,6 +33,11 @@ enum Command {
     ///
     /// Example: host-sim eval --seeds 50 --scenarios default,kidnap
     Eval(host_sim::eval::EvalArgs),
+    /// Measure what one filter step costs per particle: nanoseconds on the
+    /// host, instructions on the Cortex-M4F in QEMU (deterministic).
+    ///
+    /// Example: host-sim bench --target qemu --particles 1000 --detections 40
+    Bench(host_sim::bench::BenchArgs),
     /// Replay a recorded run (its dataset.jsonl) through the filter, without
     /// the world, and check the trace it writes against the original.
     ///
@@ -378,6 +383,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Run(mode) => run(mode),
         Command::Eval(args) => host_sim::eval::eval_main(args),
+        Command::Bench(args) => host_sim::bench::bench_main(args),
         Command::Replay { run, firmware, out } => replay(run, firmware, out.as_ref()),
     };
     match result {
