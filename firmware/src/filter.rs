@@ -926,12 +926,12 @@ impl<const N: usize> ParticleFilter<N> {
         ];
         // Variances cannot be negative; rounding can make them so.
         let c = [
-            c[0].max(0.0),
+            kernel::max(c[0], 0.0),
             c[1],
             c[2],
-            c[3].max(0.0),
+            kernel::max(c[3], 0.0),
             c[4],
-            c[5].max(0.0),
+            kernel::max(c[5], 0.0),
         ];
         Estimate {
             pose: Pose {
@@ -1011,7 +1011,7 @@ impl<const N: usize> ParticleFilter<N> {
                             let ux = cs[k] * cz - sn[k] * sz;
                             let uy = sn[k] * cz + cs[k] * sz;
                             let g = innovation_sq(ux, uy, lx - bx[k], ly - by[k]);
-                            acc[k] += (-inv2var * g).max(floor);
+                            acc[k] += kernel::max(-inv2var * g, floor);
                         };
                         if len == BLOCK {
                             for k in 0..BLOCK {
@@ -1044,7 +1044,7 @@ impl<const N: usize> ParticleFilter<N> {
                                 } else {
                                     f32::NEG_INFINITY
                                 };
-                                best[k] = best[k].max(v);
+                                best[k] = kernel::max(v, best[k]);
                             }
                         }
                         // None in view: as bad as the worst innovation.
@@ -1055,7 +1055,7 @@ impl<const N: usize> ParticleFilter<N> {
                             } else {
                                 best[k]
                             };
-                            acc[k] += b.max(floor);
+                            acc[k] += kernel::max(b, floor);
                         }
                     }
                 }
@@ -1201,7 +1201,9 @@ fn associate<const L: usize>(
 }
 
 fn max_of(v: &[f32]) -> f32 {
-    v.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+    v.iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m))
 }
 
 /// Effective sample size of `logw + beta × ll` (ll as f32 bits; `None`
@@ -1212,7 +1214,11 @@ fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
         Some(ll) => {
             let ll = &ll[..logw.len()];
             let v = |(w, l): (&f32, &u32)| *w + beta * f32::from_bits(*l);
-            let m = logw.iter().zip(ll).map(v).fold(f32::NEG_INFINITY, f32::max);
+            let m = logw
+                .iter()
+                .zip(ll)
+                .map(v)
+                .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m));
             if !m.is_finite() {
                 return 0.0;
             }

@@ -135,6 +135,19 @@ pub mod kernel {
     /// to the nearest integer (ties to even), without a branch.
     const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23
 
+    /// `max(a, b)` for a `b` that is never NaN: `b` when `a` is NaN, as
+    /// `f32::max`. Unlike `f32::max`, which on a Cortex-M4F (no float max
+    /// instruction) is a call to `fmaxf`, this is a compare and a select
+    /// (and one `maxps` on x86): the same bits, inline, vectorisable.
+    #[inline(always)]
+    pub fn max(a: f32, b: f32) -> f32 {
+        if a > b {
+            a
+        } else {
+            b
+        }
+    }
+
     /// `round(x)` for `|x| < 2²²`.
     #[inline(always)]
     fn round(x: f32) -> f32 {
@@ -173,7 +186,7 @@ pub mod kernel {
     /// `e^x` for `x ≤ 0`; `0` below `-87` (where `e^x` would be subnormal).
     #[inline(always)]
     pub fn exp_neg(x: f32) -> f32 {
-        let x = x.max(-87.0);
+        let x = max(x, -87.0);
         let n = round(x * core::f32::consts::LOG2_E);
         let r = (x - n * 0.693_359_4) - n * -2.121_944_4e-4;
         let z = r * r;
