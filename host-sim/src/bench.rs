@@ -53,10 +53,8 @@ use firmware::filter::ParticleFilter;
 use firmware::hil::HilNode;
 use serde_json::{json, Map as JsonMap, Value};
 use std::collections::BTreeMap;
-use std::ffi::OsString;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 pub use scenario::{LANDMARKS, WARMUP_STEPS};
@@ -686,17 +684,6 @@ pub fn elf32_sections(b: &[u8]) -> Result<Vec<(String, u64)>, String> {
     Ok(out)
 }
 
-/// Environment of an enclosing cargo run that would change how the board
-/// builds (as in [`qemu::build_firmware`]).
-const CLEARED_ENV: &[&str] = &[
-    "CARGO_TARGET_DIR",
-    "CARGO_BUILD_TARGET",
-    "CARGO_BUILD_TARGET_DIR",
-    "CARGO_BUILD_RUSTFLAGS",
-    "CARGO_ENCODED_RUSTFLAGS",
-    "RUSTFLAGS",
-];
-
 /// The board's target directory for a math backend: `target/` for libm
 /// (shared with [`qemu::build_firmware`]), `target/micromath/` for
 /// micromath, so the two builds do not thrash each other.
@@ -718,42 +705,9 @@ pub fn build_board(math: MathBackend) -> Result<PathBuf, String> {
             .map(Path::to_path_buf)
             .ok_or_else(|| "the board ELF has no directory".into());
     }
-    let dir = qemu::board_dir().map_err(|e| e.to_string())?;
     let target_dir = board_target_dir(math)?;
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| OsString::from("cargo"));
-    let mut cmd = Command::new(&cargo);
-    cmd.current_dir(&dir)
-        .args([
-            "build",
-            "--release",
-            "--features",
-            "micromath",
-            "--target-dir",
-        ])
-        .arg(&target_dir);
-    for var in CLEARED_ENV {
-        cmd.env_remove(var);
-    }
-    for (key, _) in std::env::vars_os() {
-        if key.to_str().is_some_and(|k| {
-            k.starts_with("CARGO_PROFILE_") || k.starts_with("CARGO_TARGET_THUMBV7EM_NONE_EABIHF_")
-        }) {
-            cmd.env_remove(key);
-        }
-    }
-    let out = cmd
-        .output()
-        .map_err(|e| format!("running cargo build in {}: {e}", dir.display()))?;
-    if !out.status.success() {
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let tail: Vec<&str> = stderr.lines().rev().take(40).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
-        return Err(format!(
-            "building the board with micromath failed ({}):\n{}",
-            out.status,
-            tail.join("\n")
-        ));
-    }
+    qemu::build_board(true, &["micromath"], &target_dir)
+        .map_err(|e| format!("building the board with micromath failed: {e}"))?;
     Ok(target_dir.join(qemu::BOARD_TARGET).join("release"))
 }
 

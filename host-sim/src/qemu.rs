@@ -610,23 +610,24 @@ const CLEARED_ENV: &[&str] = &[
     "RUSTFLAGS",
 ];
 
-/// Builds the board firmware (`cargo build [--release]` in the board
-/// package, into its own `target/`) and returns the ELF's path:
-/// `firmware/boards/qemu-mps2-an386/target/thumbv7em-none-eabihf/{release,debug}/qemu-mps2-an386`.
-///
-/// Uses the cargo that runs this process (`$CARGO`) if there is one.
-/// Cargo's output is captured; on failure its stderr is in the error.
-pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
+/// Builds the board package (`cargo build [--release] [--features ...]`)
+/// into `target_dir`, with the environment of an outer `cargo test`
+/// (target, flags, profiles) cleared so the board's own configuration
+/// applies. Cargo's output is captured; on failure its stderr is in the
+/// error.
+pub fn build_board(release: bool, features: &[&str], target_dir: &Path) -> Result<(), QemuError> {
     let dir = board_dir()?;
-    let target_dir = dir.join("target");
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| OsString::from("cargo"));
     let mut cmd = Command::new(&cargo);
     cmd.current_dir(&dir)
         .arg("build")
         .arg("--target-dir")
-        .arg(&target_dir);
+        .arg(target_dir);
     if release {
         cmd.arg("--release");
+    }
+    if !features.is_empty() {
+        cmd.arg("--features").arg(features.join(","));
     }
     for var in CLEARED_ENV {
         cmd.env_remove(var);
@@ -652,6 +653,18 @@ pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
             stderr: tail.join("\n"),
         });
     }
+    Ok(())
+}
+
+/// Builds the board firmware (`cargo build [--release]` in the board
+/// package, into its own `target/`) and returns the ELF's path:
+/// `firmware/boards/qemu-mps2-an386/target/thumbv7em-none-eabihf/{release,debug}/qemu-mps2-an386`.
+///
+/// Uses the cargo that runs this process (`$CARGO`) if there is one.
+/// Cargo's output is captured; on failure its stderr is in the error.
+pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
+    let dir = board_dir()?;
+    build_board(release, &[], &dir.join("target"))?;
     let elf = elf_path(release, BOARD_BIN)?;
     if elf.is_file() {
         Ok(elf)
