@@ -12,9 +12,11 @@ use std::process::ExitCode;
 /// coloured landmarks with the firmware's particle filter.
 ///
 /// The world (true robot, map, encoders, bearing sensor) is simulated here;
-/// the filter and the control loop are the firmware's own code, linked
-/// in-process. Every run writes trace.csv, map.csv, config.toml,
-/// summary.json and the figures into --out.
+/// the filter and the control loop are the firmware's own code, in-process
+/// (--target sil, the default) or cross-compiled and running in QEMU
+/// (--target qemu), talking over the same hil-protocol frames. Every run
+/// writes trace.csv, map.csv, config.toml, summary.json, dataset.jsonl and
+/// the figures into --out.
 #[derive(Parser, Debug)]
 #[command(name = "host-sim", version, about, long_about)]
 struct Cli {
