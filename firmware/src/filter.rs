@@ -448,6 +448,13 @@ pub struct ParticleFilter<const N: usize> {
     /// (augmented MCL); 0 until the first update.
     w_slow: f32,
     w_fast: f32,
+    /// `Σ exp(logw)`, kept by every change of the log-weights (the prior
+    /// mass the step's marginal likelihood is measured against).
+    mass: f32,
+    /// The estimate the last update computed in its weighing pass, while the
+    /// belief is unchanged since (resampling draws from the same belief and
+    /// keeps it; moving, re-initialising or roughening drops it).
+    cached: Option<Estimate>,
 }
 
 impl<const N: usize> ParticleFilter<N> {
@@ -467,6 +474,8 @@ impl<const N: usize> ParticleFilter<N> {
             scratch: [0; N],
             w_slow: 0.0,
             w_fast: 0.0,
+            mass: 0.0,
+            cached: None,
         }
     }
 
@@ -549,6 +558,8 @@ impl<const N: usize> ParticleFilter<N> {
         self.len = n;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
+        self.mass = n as f32;
+        self.cached = None;
         for i in 0..n {
             self.x[i] = sampling::uniform_in(rng, bounds.min_x, bounds.max_x);
             self.y[i] = sampling::uniform_in(rng, bounds.min_y, bounds.max_y);
@@ -574,6 +585,8 @@ impl<const N: usize> ParticleFilter<N> {
         self.len = n;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
+        self.mass = n as f32;
+        self.cached = None;
         for i in 0..n {
             self.x[i] = pose.x + sampling::gaussian(rng, sigma[0]);
             self.y[i] = pose.y + sampling::gaussian(rng, sigma[1]);
@@ -606,6 +619,7 @@ impl<const N: usize> ParticleFilter<N> {
         // particle's pair of normals is a hash of (key, index), so the loop
         // has no serial dependency and vectorises.
         let key = rng.next_u32();
+        self.cached = None;
         let n = self.len;
         let (xs, ys, ths) = (&mut self.x[..n], &mut self.y[..n], &mut self.th[..n]);
         for (i, ((x, y), th)) in xs
@@ -651,9 +665,13 @@ impl<const N: usize> ParticleFilter<N> {
         let n = self.len as f32;
 
         let floor = self.config.outlier_floor();
-        self.log_likelihoods(&assoc, map, Lik::Robust(floor));
-        self.track_likelihood(assoc.len());
-        let full_ess = self.ess_with(1.0);
+        let pass = Pass::new(&self.config, &assoc, Lik::Robust(floor));
+        // One pass: log-likelihoods into scratch, and the moments of the
+        // updated weights (effective sample size, estimate, marginal
+        // likelihood) as if the full update were applied.
+        let moments = self.weigh(&pass, map);
+        self.track_likelihood(assoc.len(), &moments);
+        let full_ess = moments.n_eff();
         if full_ess.is_nan() || full_ess < 1.0 {
             // NaN or nothing left: every weight collapsed. Start over.
             self.reinit_global(map.bounds(), rng);
@@ -663,7 +681,7 @@ impl<const N: usize> ParticleFilter<N> {
             return Ok(report);
         }
         if full_ess >= self.config.temper_ess * n || self.config.max_stages == 0 {
-            self.apply(1.0);
+            self.apply_full(&moments);
             report.n_eff = full_ess;
         } else {
             // Progressive correction: on the plain Gaussian likelihood while
@@ -674,9 +692,10 @@ impl<const N: usize> ParticleFilter<N> {
             } else {
                 Lik::Gaussian
             };
+            let pass = Pass::new(&self.config, &assoc, lik);
             let mut remaining = 1.0f32;
             while report.stages < self.config.max_stages && remaining > 0.0 {
-                self.log_likelihoods(&assoc, map, lik);
+                self.log_likelihoods(&pass, map);
                 let beta = self.stage_beta(remaining);
                 self.apply(beta);
                 remaining = if beta >= remaining {
@@ -718,24 +737,25 @@ impl<const N: usize> ParticleFilter<N> {
             self.th[i] = sampling::uniform_in(rng, -PI, PI);
             self.logw[i] = 0.0;
         }
+        if count > 0 {
+            self.cached = None;
+            self.mass = self.linear_mass();
+        }
         count as u32
     }
 
+    /// `Σ exp(logw)` recomputed (the log-weights' largest is 0, so no
+    /// shift is needed).
+    fn linear_mass(&self) -> f32 {
+        let (s, _) = lane_sums2(self.logw[..self.len].iter().map(|w| kernel::exp_neg(*w)));
+        s
+    }
+
     /// Updates the long- and short-term averages of the per-detection
-    /// likelihood `Σ w̄ᵢ exp(llᵢ / D)` from the scratch log-likelihoods.
-    fn track_likelihood(&mut self, detections: usize) {
-        let n = self.len;
-        let inv_d = 1.0 / detections as f32;
-        let m = max_of(&self.logw[..n]);
-        let (mut sw, mut swl) = (0.0f32, 0.0f32);
-        for i in 0..n {
-            let w = kernel::exp_neg(self.logw[i] - m);
-            let ll = f32::from_bits(self.scratch[i]);
-            sw += w;
-            // exp(-inf) = 0: particles out of the plane count as no match.
-            swl += w * kernel::exp_neg(ll * inv_d);
-        }
-        let avg = swl / sw;
+    /// likelihood `Σ w̄ᵢ exp(llᵢ / D)` (the prior weights `w̄` normalised)
+    /// from the weighing pass's `Σ exp(logwᵢ + llᵢ / D)` and the prior mass.
+    fn track_likelihood(&mut self, detections: usize, moments: &Moments) {
+        let avg = moments.track / self.mass;
         if !avg.is_finite() {
             return;
         }
@@ -814,6 +834,7 @@ impl<const N: usize> ParticleFilter<N> {
         for w in &mut self.logw[..self.len] {
             *w = 0.0;
         }
+        self.mass = self.len as f32;
     }
 
     /// Turns the log-weights into linear weights in place (largest 1).
@@ -854,7 +875,20 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// The weighted mean pose (circular mean heading), covariance and
     /// effective sample size.
+    ///
+    /// After an update this is the estimate its weighing pass computed
+    /// (before any resampling: resampling draws from the same belief and
+    /// only adds sampling noise); after anything that moves the particles
+    /// it is computed afresh in one pass.
     pub fn estimate(&self) -> Estimate {
+        match self.cached {
+            Some(e) => e,
+            None => self.fresh_estimate(),
+        }
+    }
+
+    /// The estimate of the current weighted set, computed now.
+    fn fresh_estimate(&self) -> Estimate {
         let n = self.len;
         if n == 0 {
             return Estimate {
@@ -863,84 +897,36 @@ impl<const N: usize> ParticleFilter<N> {
                 n_eff: 0.0,
             };
         }
-        let m = max_of(&self.logw[..n]);
-        // One pass, moments about particle 0 (small f32 sums); headings as
-        // residuals wrapped about particle 0's, plus the unit vectors for
-        // the circular mean. Lanes of LANES accumulators, summed in a fixed
-        // order, let the compiler vectorise the pass and keep every target's
-        // bits equal.
-        let (x0, y0, t0) = (self.x[0], self.y[0], self.th[0]);
-        let mut acc = [[0.0f32; LANES]; MOMENTS];
-        let (xs, ys, ts, ws) = (&self.x[..n], &self.y[..n], &self.th[..n], &self.logw[..n]);
-        let mut base = 0;
-        while base < n {
-            let len = LANES.min(n - base);
-            // Per-lane values (a lane past the end weighs nothing).
-            let (mut w, mut dx, mut dy, mut dt, mut c, mut s) = (
-                [0.0f32; LANES],
-                [0.0f32; LANES],
-                [0.0f32; LANES],
-                [0.0f32; LANES],
-                [0.0f32; LANES],
-                [0.0f32; LANES],
+        let origin = self.origin();
+        let mut moments = Moments::EMPTY;
+        let (mut c, mut s) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        let mut start = 0;
+        while start < n {
+            let len = BLOCK.min(n - start);
+            let r = start..start + len;
+            let (xs, ys, ts, ws) = (
+                &self.x[r.clone()],
+                &self.y[r.clone()],
+                &self.th[r.clone()],
+                &self.logw[r],
             );
-            for l in 0..len {
-                let i = base + l;
-                w[l] = kernel::exp_neg(ws[i] - m);
-                dx[l] = xs[i] - x0;
-                dy[l] = ys[i] - y0;
-                dt[l] = kernel::wrap(ts[i] - t0);
-                (s[l], c[l]) = kernel::sin_cos(ts[i]);
+            for k in 0..len {
+                (s[k], c[k]) = kernel::sin_cos(ts[k]);
             }
-            for l in 0..LANES {
-                let (wx, wy, wt) = (w[l] * dx[l], w[l] * dy[l], w[l] * dt[l]);
-                acc[0][l] += w[l];
-                acc[1][l] += w[l] * w[l];
-                acc[2][l] += wx;
-                acc[3][l] += wy;
-                acc[4][l] += wt;
-                acc[5][l] += wx * dx[l];
-                acc[6][l] += wx * dy[l];
-                acc[7][l] += wx * dt[l];
-                acc[8][l] += wy * dy[l];
-                acc[9][l] += wy * dt[l];
-                acc[10][l] += wt * dt[l];
-                acc[11][l] += w[l] * c[l];
-                acc[12][l] += w[l] * s[l];
-            }
-            base += len;
+            let bmax = max_of(ws);
+            moments.add_block(bmax, block_moments(ws, bmax, xs, ys, ts, &c, &s, origin));
+            start += len;
         }
-        let mut sum = [0.0f32; MOMENTS];
-        for (s, a) in sum.iter_mut().zip(&acc) {
-            *s = a.iter().sum();
-        }
-        let [sw, sw2, sx, sy, st, sxx, sxy, sxt, syy, syt, stt, sc, ss] = sum;
-        let (mx, my, mt) = (sx / sw, sy / sw, st / sw);
-        let c = [
-            sxx / sw - mx * mx,
-            sxy / sw - mx * my,
-            sxt / sw - mx * mt,
-            syy / sw - my * my,
-            syt / sw - my * mt,
-            stt / sw - mt * mt,
-        ];
-        // Variances cannot be negative; rounding can make them so.
-        let c = [
-            kernel::max(c[0], 0.0),
-            c[1],
-            c[2],
-            kernel::max(c[3], 0.0),
-            c[4],
-            kernel::max(c[5], 0.0),
-        ];
-        Estimate {
-            pose: Pose {
-                x: x0 + mx,
-                y: y0 + my,
-                theta: math::atan2(ss, sc),
-            },
-            cov: c,
-            n_eff: sw * sw / sw2,
+        moments.estimate(origin)
+    }
+
+    /// The point the estimate's moments are taken about: particle 0 (small
+    /// `f32` sums; heading residuals wrapped about its heading).
+    fn origin(&self) -> Pose {
+        Pose {
+            x: self.x[0],
+            y: self.y[0],
+            theta: self.th[0],
         }
     }
 
@@ -951,123 +937,85 @@ impl<const N: usize> ParticleFilter<N> {
         let _ = self.init_global(bounds, n, rng);
     }
 
-    /// Per-particle log-likelihoods into `scratch` (as f32 bits).
-    ///
-    /// Block by block: the block's heading unit vectors first, then for each
-    /// detection a branch-free pass over the block. The innovation comes
-    /// from dot and cross products of the measured direction (heading plus
-    /// bearing, by rotating the detection's unit vector) with the direction
-    /// to the landmark — no `atan2` per particle and detection (see
-    /// [`innovation_sq`]).
-    fn log_likelihoods<const L: usize>(&mut self, assoc: &[Assoc], map: &Map<L>, lik: Lik) {
-        let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
-        let floor = match lik {
-            Lik::Robust(f) => f,
-            Lik::Gaussian => f32::NEG_INFINITY,
-        };
-        let fov = FovTest::new(self.config.fov_half_rad);
-        // Class log-probabilities relative to a correct report.
-        let c = self.config.class_confusion;
-        let other_class_ll = if c > 0.0 {
-            math::ln(0.5 * c / (1.0 - c))
-        } else {
-            f32::NEG_INFINITY
-        };
-        let mut dets: Vec<(f32, f32, Target), MAX_DETECTIONS> = Vec::new();
-        for a in assoc {
-            let (sz, cz) = kernel::sin_cos(a.bearing);
-            let _ = dets.push((cz, sz, a.target));
-        }
+    /// Per-particle log-likelihoods into `scratch` (as f32 bits), for the
+    /// progressive-correction stages.
+    fn log_likelihoods<const L: usize>(&mut self, pass: &Pass, map: &Map<L>) {
         let n = self.len;
-        let mut cs = [0.0f32; BLOCK];
-        let mut sn = [0.0f32; BLOCK];
-        let mut acc = [0.0f32; BLOCK];
-        let mut best = [0.0f32; BLOCK];
+        let mut buf = BlockBuf::new();
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
-            let xs = &self.x[start..start + len];
-            let ys = &self.y[start..start + len];
-            // The block's positions and heading unit vectors, padded with
-            // zeros (padding lanes are computed and ignored).
-            let mut bx = [0.0f32; BLOCK];
-            let mut by = [0.0f32; BLOCK];
-            bx[..len].copy_from_slice(xs);
-            by[..len].copy_from_slice(ys);
-            let mut bt = [0.0f32; BLOCK];
-            bt[..len].copy_from_slice(&self.th[start..start + len]);
-            for k in 0..BLOCK {
-                let (s, c) = kernel::sin_cos(bt[k]);
-                sn[k] = s;
-                cs[k] = c;
-                acc[k] = 0.0;
-            }
-            for &(cz, sz, target) in &dets {
-                match target {
-                    Target::Known { x: lx, y: ly } => {
-                        // A full block has a constant trip count (the
-                        // compiler vectorises it without a remainder).
-                        let term = |k: usize, acc: &mut [f32; BLOCK]| {
-                            let ux = cs[k] * cz - sn[k] * sz;
-                            let uy = sn[k] * cz + cs[k] * sz;
-                            let g = innovation_sq(ux, uy, lx - bx[k], ly - by[k]);
-                            acc[k] += kernel::max(-inv2var * g, floor);
-                        };
-                        if len == BLOCK {
-                            for k in 0..BLOCK {
-                                term(k, &mut acc);
-                            }
-                        } else {
-                            for k in 0..len {
-                                term(k, &mut acc);
-                            }
-                        }
-                    }
-                    Target::Class(class) => {
-                        best[..len].fill(f32::NEG_INFINITY);
-                        for lm in map.iter() {
-                            let class_ll = if lm.class == class {
-                                0.0
-                            } else if other_class_ll > f32::NEG_INFINITY {
-                                other_class_ll
-                            } else {
-                                continue;
-                            };
-                            for k in 0..len {
-                                let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
-                                let ux = cs[k] * cz - sn[k] * sz;
-                                let uy = sn[k] * cz + cs[k] * sz;
-                                let g = innovation_sq(ux, uy, dx, dy);
-                                let seen = fov.contains(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
-                                let v = if seen {
-                                    class_ll - inv2var * g
-                                } else {
-                                    f32::NEG_INFINITY
-                                };
-                                best[k] = kernel::max(v, best[k]);
-                            }
-                        }
-                        // None in view: as bad as the worst innovation.
-                        let worst = -2.0 * inv2var;
-                        for k in 0..len {
-                            let b = if best[k] == f32::NEG_INFINITY {
-                                worst
-                            } else {
-                                best[k]
-                            };
-                            acc[k] += kernel::max(b, floor);
-                        }
-                    }
-                }
-            }
+            let r = start..start + len;
+            let (xs, ys, ts) = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
+            block_log_likelihoods(xs, ys, ts, pass, map, &mut buf);
+            let out = &mut self.scratch[r];
             for k in 0..len {
-                // A particle thrown out of the plane carries no weight.
-                let ok = xs[k].is_finite() && ys[k].is_finite();
-                let v = if ok { acc[k] } else { f32::NEG_INFINITY };
-                self.scratch[start + k] = v.to_bits();
+                out[k] = finite_only(xs[k], ys[k], buf.ll[k]).to_bits();
             }
             start += len;
         }
+    }
+
+    /// The weighing pass of an update, block by block: each particle's
+    /// log-likelihood `ll` into `scratch`, and the moments of the weights
+    /// `exp(logw + ll)` the full update would give, with each block's sums
+    /// taken about the block's own largest log-weight and rescaled as the
+    /// running largest grows (so no separate pass finds the maximum first).
+    fn weigh<const L: usize>(&mut self, pass: &Pass, map: &Map<L>) -> Moments {
+        let n = self.len;
+        let single = pass.dets.len() == 1;
+        let inv_d = 1.0 / pass.dets.len().max(1) as f32;
+        let origin = self.origin();
+        let mut buf = BlockBuf::new();
+        let (mut v, mut t) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        let mut moments = Moments::EMPTY;
+        let mut start = 0;
+        while start < n {
+            let len = BLOCK.min(n - start);
+            let r = start..start + len;
+            let (xs, ys, ts) = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
+            block_log_likelihoods(xs, ys, ts, pass, map, &mut buf);
+            let ws = &self.logw[r.clone()];
+            let out = &mut self.scratch[r];
+            for k in 0..len {
+                let ll = finite_only(xs[k], ys[k], buf.ll[k]);
+                out[k] = ll.to_bits();
+                v[k] = ws[k] + ll;
+            }
+            if !single {
+                for k in 0..len {
+                    // The log-weights' largest is 0 and `ll ≤ 0`: no shift
+                    // needed (a particle out of the plane, `-inf`, adds 0).
+                    t[k] = kernel::exp_neg(ws[k] + f32::from_bits(out[k]) * inv_d);
+                }
+                t[len..len.next_multiple_of(LANES)].fill(0.0);
+                moments.track += lane_sum(&t[..len.next_multiple_of(LANES)]);
+            }
+            let bmax = max_of(&v[..len]);
+            moments.add_block(
+                bmax,
+                block_moments(&v[..len], bmax, xs, ys, ts, &buf.c, &buf.s, origin),
+            );
+            start += len;
+        }
+        if single {
+            // One detection: Σ exp(logw + ll) is the pass's Σw, rescaled.
+            moments.track = math::exp(moments.m) * moments.s[0];
+        }
+        self.cached = Some(moments.estimate(origin));
+        moments
+    }
+
+    /// Applies the whole update the weighing pass measured:
+    /// `logw ← (logw + ll) − m`, so the largest is 0; the estimate the pass
+    /// computed stays.
+    fn apply_full(&mut self, moments: &Moments) {
+        let n = self.len;
+        let m = moments.m;
+        for (w, ll) in self.logw[..n].iter_mut().zip(&self.scratch[..n]) {
+            *w = (*w + f32::from_bits(*ll)) - m;
+        }
+        self.mass = moments.s[0];
     }
 
     fn ess_with(&self, beta: f32) -> f32 {
@@ -1098,7 +1046,7 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// Adds `beta ×` the scratch log-likelihoods to the log-weights and
-    /// shifts them so the largest is 0.
+    /// shifts them so the largest is 0 (a progressive-correction stage).
     fn apply(&mut self, beta: f32) {
         let n = self.len;
         for i in 0..n {
@@ -1108,11 +1056,13 @@ impl<const N: usize> ParticleFilter<N> {
         for w in &mut self.logw[..n] {
             *w -= m;
         }
+        self.cached = None;
+        self.mass = self.linear_mass();
     }
 
     /// Weighted standard deviation of the particle positions, metres.
     fn position_spread(&self) -> f32 {
-        let e = self.estimate();
+        let e = self.fresh_estimate();
         e.position_sigma()
     }
 
@@ -1128,6 +1078,7 @@ impl<const N: usize> ParticleFilter<N> {
         if n < 2 || self.config.roughening <= 0.0 {
             return;
         }
+        self.cached = None;
         let nf = n as f32;
         let (x0, y0) = (self.x[0], self.y[0]);
         let (mut sx, mut sy, mut sxx, mut syy, mut sc, mut ss) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -1200,10 +1151,33 @@ fn associate<const L: usize>(
     out
 }
 
+/// The largest of `v` (`-inf` for none; NaNs are skipped), in [`LANES`]
+/// running maxima so the loop vectorises.
 fn max_of(v: &[f32]) -> f32 {
-    v.iter()
-        .copied()
-        .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m))
+    let mut m = [f32::NEG_INFINITY; LANES];
+    let chunks = v.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..LANES {
+            m[l] = kernel::max(c[l], m[l]);
+        }
+    }
+    for (l, x) in tail.iter().enumerate() {
+        m[l] = kernel::max(*x, m[l]);
+    }
+    kernel::max(kernel::max(m[0], m[1]), kernel::max(m[2], m[3]))
+}
+
+/// `Σ v` for a whole number of [`LANES`] (pad with zeros), in interleaved
+/// lanes added in a fixed order.
+fn lane_sum(v: &[f32]) -> f32 {
+    let mut a = [0.0f32; LANES];
+    for c in v.chunks_exact(LANES) {
+        for l in 0..LANES {
+            a[l] += c[l];
+        }
+    }
+    ((a[0] + a[1]) + a[2]) + a[3]
 }
 
 /// Effective sample size of `logw + beta × ll` (ll as f32 bits; `None`
@@ -1395,12 +1369,404 @@ fn copy_by_counts(x: &mut [f32], y: &mut [f32], th: &mut [f32], counts: &mut [u3
     next
 }
 
-/// Particles per block of the likelihood pass (its stack arrays).
+/// Particles per block of the weighing pass (its stack arrays).
 const BLOCK: usize = 64;
-/// Accumulator lanes of the estimate pass.
-const LANES: usize = 8;
-/// Moments the estimate pass accumulates.
+/// Interleaved accumulator lanes of the sums over particles (one SSE
+/// register's worth); the lanes are added in a fixed order, so every
+/// target computes the same bits.
+const LANES: usize = 4;
+/// Moments the estimate accumulates.
 const MOMENTS: usize = 13;
+
+/// One likelihood pass's settings and detections, prepared once an update.
+struct Pass {
+    /// `1 / (2σ²)`.
+    inv2var: f32,
+    /// Per-detection floor (`-inf`: the plain Gaussian).
+    floor: f32,
+    fov: FovTest,
+    /// Log-probability of a wrong class relative to a correct one.
+    other_class_ll: f32,
+    /// Each detection's bearing unit vector `(cos z, sin z)` and target.
+    dets: Vec<(f32, f32, Target), MAX_DETECTIONS>,
+}
+
+impl Pass {
+    fn new(config: &FilterConfig, assoc: &[Assoc], lik: Lik) -> Self {
+        let c = config.class_confusion;
+        let mut dets = Vec::new();
+        for a in assoc {
+            let (sz, cz) = kernel::sin_cos(a.bearing);
+            // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
+            let _ = dets.push((cz, sz, a.target));
+        }
+        Pass {
+            inv2var: 0.5 / (config.bearing_sigma_rad * config.bearing_sigma_rad),
+            floor: match lik {
+                Lik::Robust(f) => f,
+                Lik::Gaussian => f32::NEG_INFINITY,
+            },
+            fov: FovTest::new(config.fov_half_rad),
+            other_class_ll: if c > 0.0 {
+                math::ln(0.5 * c / (1.0 - c))
+            } else {
+                f32::NEG_INFINITY
+            },
+            dets,
+        }
+    }
+}
+
+/// A block's working arrays: heading unit vectors, log-likelihoods and the
+/// best class match so far.
+struct BlockBuf {
+    c: [f32; BLOCK],
+    s: [f32; BLOCK],
+    ll: [f32; BLOCK],
+    best: [f32; BLOCK],
+}
+
+impl BlockBuf {
+    fn new() -> Self {
+        BlockBuf {
+            c: [0.0; BLOCK],
+            s: [0.0; BLOCK],
+            ll: [0.0; BLOCK],
+            best: [0.0; BLOCK],
+        }
+    }
+}
+
+/// The log-likelihoods of one block of particles (`xs`, `ys`, `ts` of at
+/// most [`BLOCK`]) into `buf.ll`, their heading unit vectors into `buf.c`,
+/// `buf.s`; the caller masks particles out of the plane ([`finite_only`]).
+///
+/// For each detection, a branch-free pass over the block. The innovation
+/// comes from dot and cross products of the measured direction (heading
+/// plus bearing, by rotating the detection's unit vector) with the
+/// direction to the landmark — no `atan2` per particle and detection (see
+/// [`innovation_sq`]). Each particle sums its terms in detection order.
+#[inline(always)]
+fn block_log_likelihoods<const L: usize>(
+    xs: &[f32],
+    ys: &[f32],
+    ts: &[f32],
+    pass: &Pass,
+    map: &Map<L>,
+    buf: &mut BlockBuf,
+) {
+    let len = xs.len().min(BLOCK);
+    let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
+    let (cs, sn, acc, best) = (
+        &mut buf.c[..len],
+        &mut buf.s[..len],
+        &mut buf.ll[..len],
+        &mut buf.best[..len],
+    );
+    for k in 0..len {
+        (sn[k], cs[k]) = kernel::sin_cos(ts[k]);
+        acc[k] = 0.0;
+    }
+    let (inv2var, floor, fov) = (pass.inv2var, pass.floor, pass.fov);
+    for &(cz, sz, target) in &pass.dets {
+        match target {
+            Target::Known { x: lx, y: ly } => {
+                let term = |k: usize, acc: &mut [f32]| {
+                    let ux = cs[k] * cz - sn[k] * sz;
+                    let uy = sn[k] * cz + cs[k] * sz;
+                    let g = innovation_sq(ux, uy, lx - xs[k], ly - ys[k]);
+                    acc[k] += kernel::max(-inv2var * g, floor);
+                };
+                // A full block has a constant trip count (the compiler
+                // vectorises it without a remainder).
+                if len == BLOCK {
+                    for k in 0..BLOCK {
+                        term(k, acc);
+                    }
+                } else {
+                    for k in 0..len {
+                        term(k, acc);
+                    }
+                }
+            }
+            Target::Class(class) => {
+                best.fill(f32::NEG_INFINITY);
+                for lm in map.iter() {
+                    let class_ll = if lm.class == class {
+                        0.0
+                    } else if pass.other_class_ll > f32::NEG_INFINITY {
+                        pass.other_class_ll
+                    } else {
+                        continue;
+                    };
+                    for k in 0..len {
+                        let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
+                        let ux = cs[k] * cz - sn[k] * sz;
+                        let uy = sn[k] * cz + cs[k] * sz;
+                        let g = innovation_sq(ux, uy, dx, dy);
+                        let seen = fov.contains(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
+                        let v = if seen {
+                            class_ll - inv2var * g
+                        } else {
+                            f32::NEG_INFINITY
+                        };
+                        best[k] = kernel::max(v, best[k]);
+                    }
+                }
+                // None in view: as bad as the worst innovation.
+                let worst = -2.0 * inv2var;
+                for k in 0..len {
+                    let b = if best[k] == f32::NEG_INFINITY {
+                        worst
+                    } else {
+                        best[k]
+                    };
+                    acc[k] += kernel::max(b, floor);
+                }
+            }
+        }
+    }
+}
+
+/// A particle's log-likelihood `ll`, or `-inf` when it was thrown out of the
+/// plane: it carries no weight.
+#[inline(always)]
+fn finite_only(x: f32, y: f32, ll: f32) -> f32 {
+    if x.is_finite() && y.is_finite() {
+        ll
+    } else {
+        f32::NEG_INFINITY
+    }
+}
+
+/// The estimate's sums over one block, with weights `exp(v − vmax)`:
+/// `[Σw, Σw², Σw·dx, Σw·dy, Σw·dθ, Σw·dx², Σw·dx·dy, Σw·dx·dθ, Σw·dy²,
+/// Σw·dy·dθ, Σw·dθ², Σw·cos θ, Σw·sin θ]`, the `d`s about `origin` (heading
+/// residuals wrapped). `v`, `xs`, `ys`, `ts` hold the block's particles;
+/// `c`, `s` their heading unit vectors, finite past the block's end too.
+/// Particle `k` goes to lane `k mod LANES`; lanes are summed last, in order.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn block_moments(
+    v: &[f32],
+    vmax: f32,
+    xs: &[f32],
+    ys: &[f32],
+    ts: &[f32],
+    c: &[f32; BLOCK],
+    s: &[f32; BLOCK],
+    origin: Pose,
+) -> [f32; MOMENTS] {
+    let len = v.len().min(BLOCK);
+    let (v, xs, ys, ts) = (&v[..len], &xs[..len], &ys[..len], &ts[..len]);
+    // The terms first (a vectorised loop), zero past the end up to a whole
+    // number of lanes.
+    let (mut w, mut dx, mut dy, mut dt) = (
+        [0.0f32; BLOCK],
+        [0.0f32; BLOCK],
+        [0.0f32; BLOCK],
+        [0.0f32; BLOCK],
+    );
+    for k in 0..len {
+        w[k] = kernel::exp_neg(v[k] - vmax);
+        // A weightless particle adds nothing, even if it left the plane.
+        let live = w[k] > 0.0;
+        dx[k] = if live { xs[k] - origin.x } else { 0.0 };
+        dy[k] = if live { ys[k] - origin.y } else { 0.0 };
+        dt[k] = if live {
+            kernel::wrap(ts[k] - origin.theta)
+        } else {
+            0.0
+        };
+    }
+    let chunks = len.div_ceil(LANES);
+    #[cfg(target_arch = "arm")]
+    let acc = moment_lanes_by_lane(chunks, &w, &dx, &dy, &dt, c, s);
+    #[cfg(not(target_arch = "arm"))]
+    let acc = moment_lanes_by_moment(chunks, &w, &dx, &dy, &dt, c, s);
+    let mut out = [0.0f32; MOMENTS];
+    for (o, a) in out.iter_mut().zip(&acc) {
+        *o = ((a[0] + a[1]) + a[2]) + a[3];
+    }
+    out
+}
+
+/// Per-lane sums of the [`block_moments`] terms over the first `chunks ×
+/// LANES` particles of a block: lane `l` of moment `j` is the sum of
+/// `term_j(k)` over `k ≡ l (mod LANES)` in increasing `k`.
+///
+/// Two loop orders compute these same bits. Moment by moment (13 short
+/// reductions, each a few vector registers: what SSE2 runs best) and lane
+/// by lane (one pass a lane with the 13 sums in registers: what a scalar
+/// FPU with 32 registers runs best). A test holds them equal.
+type MomentLanes = [[f32; LANES]; MOMENTS];
+
+#[inline(always)]
+#[cfg_attr(target_arch = "arm", allow(dead_code))]
+fn moment_lanes_by_moment(
+    chunks: usize,
+    w: &[f32; BLOCK],
+    dx: &[f32; BLOCK],
+    dy: &[f32; BLOCK],
+    dt: &[f32; BLOCK],
+    c: &[f32; BLOCK],
+    s: &[f32; BLOCK],
+) -> MomentLanes {
+    let n = chunks * LANES;
+    let (mut wx, mut wy, mut wt) = ([0.0f32; BLOCK], [0.0f32; BLOCK], [0.0f32; BLOCK]);
+    for k in 0..n {
+        wx[k] = w[k] * dx[k];
+        wy[k] = w[k] * dy[k];
+        wt[k] = w[k] * dt[k];
+    }
+    let sum = |a: &[f32; BLOCK]| {
+        let mut acc = [0.0f32; LANES];
+        for ch in a[..n].chunks_exact(LANES) {
+            for l in 0..LANES {
+                acc[l] += ch[l];
+            }
+        }
+        acc
+    };
+    let dot = |a: &[f32; BLOCK], b: &[f32; BLOCK]| {
+        let mut acc = [0.0f32; LANES];
+        for (ca, cb) in a[..n].chunks_exact(LANES).zip(b[..n].chunks_exact(LANES)) {
+            for l in 0..LANES {
+                acc[l] += ca[l] * cb[l];
+            }
+        }
+        acc
+    };
+    [
+        sum(w),
+        dot(w, w),
+        sum(&wx),
+        sum(&wy),
+        sum(&wt),
+        dot(&wx, dx),
+        dot(&wx, dy),
+        dot(&wx, dt),
+        dot(&wy, dy),
+        dot(&wy, dt),
+        dot(&wt, dt),
+        dot(w, c),
+        dot(w, s),
+    ]
+}
+
+#[inline(always)]
+#[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
+fn moment_lanes_by_lane(
+    chunks: usize,
+    w: &[f32; BLOCK],
+    dx: &[f32; BLOCK],
+    dy: &[f32; BLOCK],
+    dt: &[f32; BLOCK],
+    c: &[f32; BLOCK],
+    s: &[f32; BLOCK],
+) -> MomentLanes {
+    let mut out = [[0.0f32; LANES]; MOMENTS];
+    for l in 0..LANES {
+        let mut a = [0.0f32; MOMENTS];
+        for ch in 0..chunks {
+            let k = ch * LANES + l;
+            let (wx, wy, wt) = (w[k] * dx[k], w[k] * dy[k], w[k] * dt[k]);
+            a[0] += w[k];
+            a[1] += w[k] * w[k];
+            a[2] += wx;
+            a[3] += wy;
+            a[4] += wt;
+            a[5] += wx * dx[k];
+            a[6] += wx * dy[k];
+            a[7] += wx * dt[k];
+            a[8] += wy * dy[k];
+            a[9] += wy * dt[k];
+            a[10] += wt * dt[k];
+            a[11] += w[k] * c[k];
+            a[12] += w[k] * s[k];
+        }
+        for (o, v) in out.iter_mut().zip(a) {
+            o[l] = v;
+        }
+    }
+    out
+}
+
+/// The estimate's sums ([`block_moments`]) over the particles so far, with
+/// weights `exp(v − m)` for the largest `v` seen, `m`; and the weighing
+/// pass's `Σ exp(logw + ll / D)` (augmented MCL's likelihood average).
+#[derive(Clone, Copy, Debug)]
+struct Moments {
+    m: f32,
+    s: [f32; MOMENTS],
+    track: f32,
+}
+
+impl Moments {
+    const EMPTY: Moments = Moments {
+        m: f32::NEG_INFINITY,
+        s: [0.0; MOMENTS],
+        track: 0.0,
+    };
+
+    /// Adds a block's sums taken about its own largest `bmax`, rescaling
+    /// whichever side has the smaller maximum (`Σw²` by the square).
+    fn add_block(&mut self, bmax: f32, mut b: [f32; MOMENTS]) {
+        if bmax.is_nan() || bmax == f32::NEG_INFINITY {
+            return; // nothing in this block carries weight
+        }
+        let scale = |s: &mut [f32; MOMENTS], f: f32| {
+            for (j, v) in s.iter_mut().enumerate() {
+                *v *= if j == 1 { f * f } else { f };
+            }
+        };
+        if bmax > self.m {
+            scale(&mut self.s, kernel::exp_neg(self.m - bmax));
+            self.m = bmax;
+        } else {
+            scale(&mut b, kernel::exp_neg(bmax - self.m));
+        }
+        for (s, b) in self.s.iter_mut().zip(&b) {
+            *s += *b;
+        }
+    }
+
+    /// Effective sample size `(Σw)² / Σw²` (NaN when nothing has weight).
+    fn n_eff(&self) -> f32 {
+        self.s[0] * self.s[0] / self.s[1]
+    }
+
+    fn estimate(&self, origin: Pose) -> Estimate {
+        let [sw, _, sx, sy, st, sxx, sxy, sxt, syy, syt, stt, sc, ss] = self.s;
+        let (mx, my, mt) = (sx / sw, sy / sw, st / sw);
+        let c = [
+            sxx / sw - mx * mx,
+            sxy / sw - mx * my,
+            sxt / sw - mx * mt,
+            syy / sw - my * my,
+            syt / sw - my * mt,
+            stt / sw - mt * mt,
+        ];
+        // Variances cannot be negative; rounding can make them so.
+        let c = [
+            kernel::max(c[0], 0.0),
+            c[1],
+            c[2],
+            kernel::max(c[3], 0.0),
+            c[4],
+            kernel::max(c[5], 0.0),
+        ];
+        Estimate {
+            pose: Pose {
+                x: origin.x + mx,
+                y: origin.y + my,
+                theta: math::atan2(ss, sc),
+            },
+            cov: c,
+            n_eff: self.n_eff(),
+        }
+    }
+}
 
 /// A generalised squared innovation between the measured direction `u`
 /// (unit) and the direction `d` to the landmark, without `atan2`:

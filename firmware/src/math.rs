@@ -154,26 +154,38 @@ pub mod kernel {
         (x + ROUND) - ROUND
     }
 
+    /// `round(x)` for `|x| < 2²²`, as a float and as an integer. The integer
+    /// is read from the bits of `x + ROUND`, whose last place is worth one,
+    /// rather than converted with `as`: Rust's saturating float-to-int
+    /// conversion keeps loops from vectorising; a bit cast and an integer
+    /// subtraction do not.
+    #[inline(always)]
+    fn round_int(x: f32) -> (f32, i32) {
+        let y = x + ROUND;
+        (
+            y - ROUND,
+            (y.to_bits() as i32).wrapping_sub(ROUND.to_bits() as i32),
+        )
+    }
+
     /// Sine and cosine of `x` for `x` in `[-2π, 2π]` (headings, and a
     /// heading plus a bearing).
     #[inline(always)]
     pub fn sin_cos(x: f32) -> (f32, f32) {
         // x = k·π/2 + r with |r| ≤ π/4; π/2 split in three for an exact
         // reduction (Cody–Waite, Cephes' DP1..DP3 doubled).
-        let k = round(x * core::f32::consts::FRAC_2_PI);
+        let (k, q) = round_int(x * core::f32::consts::FRAC_2_PI);
         let r = ((x - k * 1.570_312_5) - k * 4.837_513e-4) - k * 7.549_79e-8;
         let z = r * r;
         let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
         let c =
             1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-        // Quadrant: swap for odd k, negate by bit 1.
-        let q = k as i32;
-        let (sin, cos) = if q & 1 == 0 { (s, c) } else { (c, -s) };
-        if q & 2 == 0 {
-            (sin, cos)
-        } else {
-            (-sin, -cos)
-        }
+        // Quadrant q mod 4: sin x is s, c, −s, −c and cos x is c, −s, −c, s.
+        // Swap for odd q; the signs are bit 1 of q and of q + 1, applied by
+        // flipping the sign bit (exactly negation, and one integer op a lane).
+        let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
+        let sign = |v: f32, bit: i32| f32::from_bits(v.to_bits() ^ (((bit & 2) as u32) << 30));
+        (sign(a, q), sign(b, q.wrapping_add(1)))
     }
 
     /// `a` wrapped to `[-π, π]`, for `|a| < 3π`; equal to
@@ -187,7 +199,7 @@ pub mod kernel {
     #[inline(always)]
     pub fn exp_neg(x: f32) -> f32 {
         let x = max(x, -87.0);
-        let n = round(x * core::f32::consts::LOG2_E);
+        let (n, ni) = round_int(x * core::f32::consts::LOG2_E);
         let r = (x - n * 0.693_359_4) - n * -2.121_944_4e-4;
         let z = r * r;
         let p = (((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r
@@ -200,7 +212,7 @@ pub mod kernel {
             + r
             + 1.0;
         // p · 2^n, n in [-126, 0]: build 2^n from its exponent bits.
-        let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+        let scale = f32::from_bits(((ni + 127) as u32) << 23);
         let y = p * scale;
         if x <= -87.0 {
             0.0

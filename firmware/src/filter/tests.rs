@@ -338,7 +338,7 @@ fn collapsed_weights_reinitialise_instead_of_nan() {
     pf.y[..32].fill(f32::NAN);
     let dets = detections_from(&map, Pose::ORIGIN, true);
     let rep = pf.update(&dets, &map, &mut r).unwrap();
-    assert!(rep.reinitialised);
+    assert!(rep.reinitialised, "{rep:?}");
     let est = pf.estimate();
     assert!(est.pose.is_finite() && est.n_eff.is_finite());
     assert!(pf.xs().iter().all(|x| map.bounds().contains(*x, 0.0)));
@@ -420,4 +420,183 @@ fn a_seed_fixes_the_run() {
     let (a, b) = (run(), run());
     assert_eq!(a.pose.x.to_bits(), b.pose.x.to_bits());
     assert_eq!(a.cov.map(f32::to_bits), b.cov.map(f32::to_bits));
+}
+
+/// The weighted sums of `exp(v)` about particle 0 in f64, for checking the
+/// block-wise pass.
+fn reference_estimate(pf: &ParticleFilter<256>, v: &[f32]) -> (f64, [f64; 3], f64) {
+    let m = v.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
+    let (x0, y0) = (f64::from(pf.x[0]), f64::from(pf.y[0]));
+    let (mut sw, mut sw2, mut sx, mut sy, mut sc, mut ss) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, v) in v.iter().enumerate() {
+        let w = (f64::from(*v) - m).exp();
+        sw += w;
+        sw2 += w * w;
+        sx += w * (f64::from(pf.x[i]) - x0);
+        sy += w * (f64::from(pf.y[i]) - y0);
+        sc += w * f64::from(pf.th[i]).cos();
+        ss += w * f64::from(pf.th[i]).sin();
+    }
+    let theta = ss.atan2(sc);
+    (sw * sw / sw2, [x0 + sx / sw, y0 + sy / sw, theta], m)
+}
+
+#[test]
+fn the_weighing_pass_matches_a_two_pass_f64_reference() {
+    // 200 particles: three full blocks and a tail of 8, log-weights spread
+    // so that the blocks' maxima differ by tens of nepers (the rescaling
+    // between blocks must carry the sums across).
+    let map = ring_map(12, 10.0);
+    let mut pf: ParticleFilter<256> = ParticleFilter::new(FilterConfig::default());
+    let truth = Pose::new(1.0, -2.0, 0.4);
+    pf.init_around(truth, [0.05, 0.05, 0.01], 200, &mut rng(4))
+        .unwrap();
+    // Block b's largest prior log-weight is -8·(3 − b): each later block
+    // raises the running maximum.
+    for i in 0..200 {
+        pf.logw[i] = -((3 - i / 64) as f32) * 8.0 - ((i * 37) % 64) as f32 * 0.1;
+    }
+    pf.mass = pf.linear_mass();
+    let dets = detections_from(&map, truth, true);
+    let mut report = UpdateReport::default();
+    let assoc = associate(&dets, &map, &mut report);
+    let pass = Pass::new(&pf.config, &assoc, Lik::Robust(pf.config.outlier_floor()));
+    let prior = pf.logw;
+    let moments = pf.weigh(&pass, &map);
+    let v: std::vec::Vec<f32> = (0..200)
+        .map(|i| prior[i] + f32::from_bits(pf.scratch[i]))
+        .collect();
+    let (ess, pose, m) = reference_estimate(&pf, &v);
+    assert_eq!(
+        f64::from(moments.m),
+        m,
+        "the running maximum is the maximum"
+    );
+    let est = pf.estimate();
+    assert!(
+        (f64::from(est.n_eff) - ess).abs() < 1e-4 * ess,
+        "{} vs {ess}",
+        est.n_eff
+    );
+    assert!((f64::from(est.pose.x) - pose[0]).abs() < 1e-5);
+    assert!((f64::from(est.pose.y) - pose[1]).abs() < 1e-5);
+    assert!((f64::from(est.pose.theta) - pose[2]).abs() < 1e-5);
+    // The pass only measured: the log-weights are untouched until applied.
+    assert_eq!(&pf.logw[..200], &prior[..200]);
+    pf.apply_full(&moments);
+    assert_eq!(max_of(pf.log_weights()), 0.0);
+    let mass = pf.linear_mass();
+    assert!(
+        (pf.mass - mass).abs() < 1e-5 * mass,
+        "{} vs {mass}",
+        pf.mass
+    );
+    // Applied, the fresh estimate of the set agrees with the pass's.
+    let fresh = pf.fresh_estimate();
+    assert!((fresh.pose.x - est.pose.x).abs() < 1e-5);
+    assert!((fresh.n_eff - est.n_eff).abs() < 1e-3 * est.n_eff);
+    for (a, b) in fresh.cov.iter().zip(&est.cov) {
+        assert!((a - b).abs() < 1e-5, "{:?} vs {:?}", fresh.cov, est.cov);
+    }
+}
+
+#[test]
+fn the_estimate_is_cached_by_an_update_and_dropped_by_motion() {
+    let map = ring_map(8, 10.0);
+    let mut pf: ParticleFilter<256> = ParticleFilter::new(FilterConfig::default());
+    let truth = Pose::new(0.0, 0.0, 0.0);
+    let mut r = rng(8);
+    pf.init_around(truth, [0.2, 0.2, 0.03], 256, &mut r)
+        .unwrap();
+    assert!(pf.cached.is_none());
+    let rep = pf
+        .update(&detections_from(&map, truth, true), &map, &mut r)
+        .unwrap();
+    let cached = pf.cached.expect("an update leaves its estimate");
+    assert_eq!(pf.estimate(), cached);
+    // Resampling keeps the belief's estimate; the set's own moments are
+    // a noisy draw of it.
+    if !rep.resampled {
+        pf.resample(&mut r);
+    }
+    assert_eq!(pf.estimate(), cached);
+    assert_eq!(pf.mass, pf.len() as f32);
+    let fresh = pf.fresh_estimate();
+    assert!((fresh.pose.x - cached.pose.x).abs() < 0.05);
+    pf.predict(
+        Motion {
+            distance_m: 0.1,
+            heading_change_rad: 0.0,
+        },
+        &mut r,
+    )
+    .unwrap();
+    assert!(pf.cached.is_none());
+    assert_eq!(pf.estimate(), pf.fresh_estimate());
+}
+
+#[test]
+fn the_prior_mass_follows_every_change_of_the_weights() {
+    // Kidnap-like: a converged cloud far from where the detections say, so
+    // augmented MCL injects and progressive correction runs.
+    let map = ring_map(16, 10.0);
+    let mut pf: ParticleFilter<512> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(21);
+    let truth = Pose::new(2.0, 1.0, 0.3);
+    pf.init_around(truth, [0.1, 0.1, 0.02], 500, &mut r)
+        .unwrap();
+    let check = |pf: &ParticleFilter<512>, what: &str| {
+        let mass = pf.linear_mass();
+        assert!(
+            (pf.mass - mass).abs() <= 1e-4 * mass,
+            "{what}: kept {} vs {mass}",
+            pf.mass
+        );
+    };
+    let mut injected = 0;
+    let mut staged = 0;
+    for step in 0..60 {
+        let pose = if step < 30 {
+            truth
+        } else {
+            Pose::new(-4.0, 3.0, 2.0)
+        };
+        pf.predict(Motion::ZERO, &mut r).unwrap();
+        let rep = pf
+            .update(&detections_from(&map, pose, step % 2 == 0), &map, &mut r)
+            .unwrap();
+        injected += rep.injected;
+        staged += u32::from(rep.stages > 0);
+        check(&pf, "after an update");
+    }
+    assert!(
+        injected > 0 && staged > 0,
+        "injected {injected}, staged {staged}"
+    );
+}
+
+#[test]
+fn both_moment_loop_orders_give_the_same_bits() {
+    // The board sums lane by lane, the host moment by moment: the trace of
+    // a run must not depend on which.
+    let mut r = rng(31);
+    let mut arrays = [[0.0f32; BLOCK]; 6];
+    for a in arrays.iter_mut() {
+        for v in a.iter_mut() {
+            *v = sampling::uniform_in(&mut r, -3.0, 3.0);
+        }
+    }
+    for w in arrays[0].iter_mut() {
+        *w = kernel::exp_neg(-w.abs() * 5.0);
+    }
+    let [w, dx, dy, dt, c, s] = &arrays;
+    for chunks in [1, 7, BLOCK / LANES] {
+        let a = moment_lanes_by_moment(chunks, w, dx, dy, dt, c, s);
+        let b = moment_lanes_by_lane(chunks, w, dx, dy, dt, c, s);
+        for (ra, rb) in a.iter().zip(&b) {
+            for (x, y) in ra.iter().zip(rb) {
+                assert_eq!(x.to_bits(), y.to_bits(), "{chunks} chunks");
+            }
+        }
+    }
 }
