@@ -1389,6 +1389,9 @@ struct Pass {
     other_class_ll: f32,
     /// Each detection's bearing unit vector `(cos z, sin z)` and target.
     dets: Vec<(f32, f32, Target), MAX_DETECTIONS>,
+    /// A landmark behind the measured direction (`sin² e` past 1) always
+    /// scores the floor: `inv2var ≥ −floor`.
+    behind_floors: bool,
 }
 
 impl Pass {
@@ -1400,12 +1403,15 @@ impl Pass {
             // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
             let _ = dets.push((cz, sz, a.target));
         }
+        let inv2var = 0.5 / (config.bearing_sigma_rad * config.bearing_sigma_rad);
+        let floor = match lik {
+            Lik::Robust(f) => f,
+            Lik::Gaussian => f32::NEG_INFINITY,
+        };
         Pass {
-            inv2var: 0.5 / (config.bearing_sigma_rad * config.bearing_sigma_rad),
-            floor: match lik {
-                Lik::Robust(f) => f,
-                Lik::Gaussian => f32::NEG_INFINITY,
-            },
+            inv2var,
+            floor,
+            behind_floors: floor > f32::NEG_INFINITY && inv2var >= -floor,
             fov: FovTest::new(config.fov_half_rad),
             other_class_ll: if c > 0.0 {
                 math::ln(0.5 * c / (1.0 - c))
@@ -1468,25 +1474,59 @@ fn block_log_likelihoods<const L: usize>(
         acc[k] = 0.0;
     }
     let (inv2var, floor, fov) = (pass.inv2var, pass.floor, pass.fov);
-    for &(cz, sz, target) in &pass.dets {
+    let kc = KnownConsts {
+        inv2var,
+        neg_floor: -floor,
+        behind: 2.0 * inv2var,
+    };
+    let dir_scale = if pass.behind_floors {
+        math::sqrt(inv2var)
+    } else {
+        1.0
+    };
+    let dets = &pass.dets;
+    let mut i = 0;
+    while i < dets.len() {
+        let (cz, sz, target) = dets[i];
+        i += 1;
         match target {
             Target::Known { x: lx, y: ly } => {
-                let term = |k: usize, acc: &mut [f32]| {
-                    let ux = cs[k] * cz - sn[k] * sz;
-                    let uy = sn[k] * cz + cs[k] * sz;
-                    let g = innovation_sq(ux, uy, lx - xs[k], ly - ys[k]);
-                    acc[k] += kernel::max(-inv2var * g, floor);
+                // Up to four known detections in one sweep: fewer loads and
+                // stores, and each particle still adds its terms in
+                // detection order (the same bits).
+                let known = |j: usize| match dets.get(j) {
+                    Some(&(cz, sz, Target::Known { x: lx, y: ly })) => Some(KnownDet {
+                        cz: cz * dir_scale,
+                        sz: sz * dir_scale,
+                        lx,
+                        ly,
+                    }),
+                    _ => None,
                 };
-                // A full block has a constant trip count (the compiler
-                // vectorises it without a remainder).
-                if len == BLOCK {
-                    for k in 0..BLOCK {
-                        term(k, acc);
+                let a = KnownDet {
+                    cz: cz * dir_scale,
+                    sz: sz * dir_scale,
+                    lx,
+                    ly,
+                };
+                if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {
+                    i += 3;
+                    if pass.behind_floors {
+                        known_quad::<true>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
+                    } else {
+                        known_quad::<false>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
                     }
+                } else if let Some(b) = known(i) {
+                    i += 1;
+                    if pass.behind_floors {
+                        known_pair::<true>(xs, ys, cs, sn, acc, a, b, &kc);
+                    } else {
+                        known_pair::<false>(xs, ys, cs, sn, acc, a, b, &kc);
+                    }
+                } else if pass.behind_floors {
+                    known_single::<true>(xs, ys, cs, sn, acc, a, &kc);
                 } else {
-                    for k in 0..len {
-                        term(k, acc);
-                    }
+                    known_single::<false>(xs, ys, cs, sn, acc, a, &kc);
                 }
             }
             Target::Class(class) => {
@@ -1528,6 +1568,151 @@ fn block_log_likelihoods<const L: usize>(
     }
 }
 
+/// A detection of a known landmark: its bearing's unit vector and the
+/// landmark's position.
+#[derive(Clone, Copy)]
+struct KnownDet {
+    cz: f32,
+    sz: f32,
+    lx: f32,
+    ly: f32,
+}
+
+/// One particle's penalty for a known detection: minus its floored
+/// log-likelihood term, `min(inv2var · g, −floor)` (subtracting it adds
+/// `max(−inv2var · g, floor)`, bit for bit).
+///
+/// With `BEHIND_FLOORS` (the pass knows that a landmark behind the measured
+/// direction always scores the floor: `inv2var ≥ −floor`) the detection's
+/// unit vector comes scaled by `√inv2var`, so the penalty needs no multiply,
+/// and "behind" adds `2 · inv2var` instead of selecting `2 − sin² e`: both
+/// score the floor. Two SIMD operations fewer per particle and detection.
+#[inline(always)]
+fn known_penalty<const BEHIND_FLOORS: bool>(
+    c: f32,
+    s: f32,
+    x: f32,
+    y: f32,
+    d: KnownDet,
+    k: &KnownConsts,
+) -> f32 {
+    let ux = c * d.cz - s * d.sz;
+    let uy = s * d.cz + c * d.sz;
+    let g = if BEHIND_FLOORS {
+        let (dx, dy) = (d.lx - x, d.ly - y);
+        let dot = ux * dx + uy * dy;
+        let cross = ux * dy - uy * dx;
+        let q = cross * cross / (dx * dx + dy * dy);
+        let ahead = dot > 0.0;
+        q + kernel::keep_if(!ahead, k.behind)
+    } else {
+        k.inv2var * innovation_sq(ux, uy, d.lx - x, d.ly - y)
+    };
+    kernel::min(g, k.neg_floor)
+}
+
+/// The pass constants [`known_penalty`] needs.
+#[derive(Clone, Copy)]
+struct KnownConsts {
+    inv2var: f32,
+    neg_floor: f32,
+    /// `2 · inv2var`: what "behind" adds to a scaled `sin² e`.
+    behind: f32,
+}
+
+/// Adds each particle's term for detection `a` to `acc`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn known_single<const F: bool>(
+    xs: &[f32],
+    ys: &[f32],
+    cs: &[f32],
+    sn: &[f32],
+    acc: &mut [f32],
+    a: KnownDet,
+    kc: &KnownConsts,
+) {
+    // A full block has a constant trip count (the compiler vectorises it
+    // without a remainder).
+    let len = if acc.len() == BLOCK {
+        BLOCK
+    } else {
+        acc.len().min(BLOCK)
+    };
+    let (xs, ys, cs, sn, acc) = (
+        &xs[..len],
+        &ys[..len],
+        &cs[..len],
+        &sn[..len],
+        &mut acc[..len],
+    );
+    for k in 0..len {
+        acc[k] -= known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], a, kc);
+    }
+}
+
+/// Adds each particle's terms for detections `a` then `b` to `acc`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn known_pair<const F: bool>(
+    xs: &[f32],
+    ys: &[f32],
+    cs: &[f32],
+    sn: &[f32],
+    acc: &mut [f32],
+    a: KnownDet,
+    b: KnownDet,
+    kc: &KnownConsts,
+) {
+    let len = if acc.len() == BLOCK {
+        BLOCK
+    } else {
+        acc.len().min(BLOCK)
+    };
+    let (xs, ys, cs, sn, acc) = (
+        &xs[..len],
+        &ys[..len],
+        &cs[..len],
+        &sn[..len],
+        &mut acc[..len],
+    );
+    for k in 0..len {
+        let pa = known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], a, kc);
+        let pb = known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], b, kc);
+        acc[k] = (acc[k] - pa) - pb;
+    }
+}
+
+/// Adds each particle's terms for four detections, in order, to `acc`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn known_quad<const F: bool>(
+    xs: &[f32],
+    ys: &[f32],
+    cs: &[f32],
+    sn: &[f32],
+    acc: &mut [f32],
+    d: [KnownDet; 4],
+    kc: &KnownConsts,
+) {
+    let len = if acc.len() == BLOCK {
+        BLOCK
+    } else {
+        acc.len().min(BLOCK)
+    };
+    let (xs, ys, cs, sn, acc) = (
+        &xs[..len],
+        &ys[..len],
+        &cs[..len],
+        &sn[..len],
+        &mut acc[..len],
+    );
+    for k in 0..len {
+        let p = |j: usize| known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], d[j], kc);
+        acc[k] = (((acc[k] - p(0)) - p(1)) - p(2)) - p(3);
+    }
+}
+
 /// A particle's log-likelihood `ll`, or `-inf` when it was thrown out of the
 /// plane: it carries no weight.
 #[inline(always)]
@@ -1558,7 +1743,62 @@ fn block_moments(
     origin: Pose,
 ) -> [f32; MOMENTS] {
     let len = v.len().min(BLOCK);
-    let (v, xs, ys, ts) = (&v[..len], &xs[..len], &ys[..len], &ts[..len]);
+    let p = BlockParticles {
+        v: &v[..len],
+        xs: &xs[..len],
+        ys: &ys[..len],
+        ts: &ts[..len],
+        c,
+        s,
+    };
+    #[cfg(target_arch = "arm")]
+    let acc = moment_lanes_by_lane(&p, vmax, origin);
+    #[cfg(not(target_arch = "arm"))]
+    let acc = moment_lanes_by_moment(&p, vmax, origin);
+    let mut out = [0.0f32; MOMENTS];
+    for (o, a) in out.iter_mut().zip(&acc) {
+        *o = ((a[0] + a[1]) + a[2]) + a[3];
+    }
+    out
+}
+
+/// One block's particles as [`block_moments`] reads them.
+struct BlockParticles<'a> {
+    v: &'a [f32],
+    xs: &'a [f32],
+    ys: &'a [f32],
+    ts: &'a [f32],
+    c: &'a [f32; BLOCK],
+    s: &'a [f32; BLOCK],
+}
+
+/// Particle `k`'s weight and offsets from `origin` for the moments.
+#[inline(always)]
+fn moment_terms(p: &BlockParticles, k: usize, vmax: f32, origin: Pose) -> (f32, f32, f32, f32) {
+    let w = kernel::exp_neg(p.v[k] - vmax);
+    // A weightless particle adds nothing, even if it left the plane.
+    let live = w > 0.0;
+    let dx = kernel::keep_if(live, p.xs[k] - origin.x);
+    let dy = kernel::keep_if(live, p.ys[k] - origin.y);
+    let dt = kernel::keep_if(live, kernel::wrap(p.ts[k] - origin.theta));
+    (w, dx, dy, dt)
+}
+
+/// Per-lane sums of the [`block_moments`] terms: lane `l` of moment `j` is
+/// the sum of `term_j(k)` over the block's `k ≡ l (mod LANES)` in
+/// increasing `k`.
+///
+/// Two loop orders compute these same bits. Moment by moment (13 short
+/// reductions, each a few vector registers: what SSE2 runs best) and lane
+/// by lane (one pass a lane with the 13 sums in registers: what a scalar
+/// FPU with 32 registers runs best). Past the block's end the first adds
+/// zeros, which change no sum. A test holds the two equal.
+type MomentLanes = [[f32; LANES]; MOMENTS];
+
+#[inline(always)]
+#[cfg_attr(target_arch = "arm", allow(dead_code))]
+fn moment_lanes_by_moment(p: &BlockParticles, vmax: f32, origin: Pose) -> MomentLanes {
+    let len = p.v.len().min(BLOCK);
     // The terms first (a vectorised loop), zero past the end up to a whole
     // number of lanes.
     let (mut w, mut dx, mut dy, mut dt) = (
@@ -1568,51 +1808,9 @@ fn block_moments(
         [0.0f32; BLOCK],
     );
     for k in 0..len {
-        w[k] = kernel::exp_neg(v[k] - vmax);
-        // A weightless particle adds nothing, even if it left the plane.
-        let live = w[k] > 0.0;
-        dx[k] = if live { xs[k] - origin.x } else { 0.0 };
-        dy[k] = if live { ys[k] - origin.y } else { 0.0 };
-        dt[k] = if live {
-            kernel::wrap(ts[k] - origin.theta)
-        } else {
-            0.0
-        };
+        (w[k], dx[k], dy[k], dt[k]) = moment_terms(p, k, vmax, origin);
     }
-    let chunks = len.div_ceil(LANES);
-    #[cfg(target_arch = "arm")]
-    let acc = moment_lanes_by_lane(chunks, &w, &dx, &dy, &dt, c, s);
-    #[cfg(not(target_arch = "arm"))]
-    let acc = moment_lanes_by_moment(chunks, &w, &dx, &dy, &dt, c, s);
-    let mut out = [0.0f32; MOMENTS];
-    for (o, a) in out.iter_mut().zip(&acc) {
-        *o = ((a[0] + a[1]) + a[2]) + a[3];
-    }
-    out
-}
-
-/// Per-lane sums of the [`block_moments`] terms over the first `chunks ×
-/// LANES` particles of a block: lane `l` of moment `j` is the sum of
-/// `term_j(k)` over `k ≡ l (mod LANES)` in increasing `k`.
-///
-/// Two loop orders compute these same bits. Moment by moment (13 short
-/// reductions, each a few vector registers: what SSE2 runs best) and lane
-/// by lane (one pass a lane with the 13 sums in registers: what a scalar
-/// FPU with 32 registers runs best). A test holds them equal.
-type MomentLanes = [[f32; LANES]; MOMENTS];
-
-#[inline(always)]
-#[cfg_attr(target_arch = "arm", allow(dead_code))]
-fn moment_lanes_by_moment(
-    chunks: usize,
-    w: &[f32; BLOCK],
-    dx: &[f32; BLOCK],
-    dy: &[f32; BLOCK],
-    dt: &[f32; BLOCK],
-    c: &[f32; BLOCK],
-    s: &[f32; BLOCK],
-) -> MomentLanes {
-    let n = chunks * LANES;
+    let n = len.next_multiple_of(LANES);
     let (mut wx, mut wy, mut wt) = ([0.0f32; BLOCK], [0.0f32; BLOCK], [0.0f32; BLOCK]);
     for k in 0..n {
         wx[k] = w[k] * dx[k];
@@ -1638,52 +1836,47 @@ fn moment_lanes_by_moment(
         acc
     };
     [
-        sum(w),
-        dot(w, w),
+        sum(&w),
+        dot(&w, &w),
         sum(&wx),
         sum(&wy),
         sum(&wt),
-        dot(&wx, dx),
-        dot(&wx, dy),
-        dot(&wx, dt),
-        dot(&wy, dy),
-        dot(&wy, dt),
-        dot(&wt, dt),
-        dot(w, c),
-        dot(w, s),
+        dot(&wx, &dx),
+        dot(&wx, &dy),
+        dot(&wx, &dt),
+        dot(&wy, &dy),
+        dot(&wy, &dt),
+        dot(&wt, &dt),
+        dot(&w, p.c),
+        dot(&w, p.s),
     ]
 }
 
 #[inline(always)]
 #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
-fn moment_lanes_by_lane(
-    chunks: usize,
-    w: &[f32; BLOCK],
-    dx: &[f32; BLOCK],
-    dy: &[f32; BLOCK],
-    dt: &[f32; BLOCK],
-    c: &[f32; BLOCK],
-    s: &[f32; BLOCK],
-) -> MomentLanes {
+fn moment_lanes_by_lane(p: &BlockParticles, vmax: f32, origin: Pose) -> MomentLanes {
+    let len = p.v.len();
     let mut out = [[0.0f32; LANES]; MOMENTS];
     for l in 0..LANES {
         let mut a = [0.0f32; MOMENTS];
-        for ch in 0..chunks {
-            let k = ch * LANES + l;
-            let (wx, wy, wt) = (w[k] * dx[k], w[k] * dy[k], w[k] * dt[k]);
-            a[0] += w[k];
-            a[1] += w[k] * w[k];
+        let mut k = l;
+        while k < len {
+            let (w, dx, dy, dt) = moment_terms(p, k, vmax, origin);
+            let (wx, wy, wt) = (w * dx, w * dy, w * dt);
+            a[0] += w;
+            a[1] += w * w;
             a[2] += wx;
             a[3] += wy;
             a[4] += wt;
-            a[5] += wx * dx[k];
-            a[6] += wx * dy[k];
-            a[7] += wx * dt[k];
-            a[8] += wy * dy[k];
-            a[9] += wy * dt[k];
-            a[10] += wt * dt[k];
-            a[11] += w[k] * c[k];
-            a[12] += w[k] * s[k];
+            a[5] += wx * dx;
+            a[6] += wx * dy;
+            a[7] += wx * dt;
+            a[8] += wy * dy;
+            a[9] += wy * dt;
+            a[10] += wt * dt;
+            a[11] += w * p.c[k];
+            a[12] += w * p.s[k];
+            k += LANES;
         }
         for (o, v) in out.iter_mut().zip(a) {
             o[l] = v;

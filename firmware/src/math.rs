@@ -148,6 +148,37 @@ pub mod kernel {
         }
     }
 
+    /// `v` if `keep`, else `+0.0`. On x86 by masking the bits (so loops
+    /// stay branch-free and vectorise; LLVM turns a plain `if` around an
+    /// expensive `v` into a branch), on the Cortex-M by a conditional move.
+    /// The same bits either way.
+    #[inline(always)]
+    pub fn keep_if(keep: bool, v: f32) -> f32 {
+        #[cfg(not(target_arch = "arm"))]
+        {
+            f32::from_bits(v.to_bits() & u32::from(keep).wrapping_neg())
+        }
+        #[cfg(target_arch = "arm")]
+        {
+            if keep {
+                v
+            } else {
+                0.0
+            }
+        }
+    }
+
+    /// `min(a, b)` for a `b` that is never NaN: `b` when `a` is NaN (the
+    /// mirror of [`max`]).
+    #[inline(always)]
+    pub fn min(a: f32, b: f32) -> f32 {
+        if a < b {
+            a
+        } else {
+            b
+        }
+    }
+
     /// `round(x)` for `|x| < 2²²`.
     #[inline(always)]
     fn round(x: f32) -> f32 {
@@ -181,11 +212,46 @@ pub mod kernel {
         let c =
             1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
         // Quadrant q mod 4: sin x is s, c, −s, −c and cos x is c, −s, −c, s.
-        // Swap for odd q; the signs are bit 1 of q and of q + 1, applied by
-        // flipping the sign bit (exactly negation, and one integer op a lane).
+        quadrant(s, c, q)
+    }
+
+    /// `(sin, cos)` from the reduced `s`, `c` and the quadrant `q`: on x86
+    /// by sign-bit flips ([`quadrant_by_bits`]), on the Cortex-M by
+    /// negations and conditional moves ([`quadrant_by_negation`]). The same
+    /// bits: negation is a sign flip.
+    #[inline(always)]
+    fn quadrant(s: f32, c: f32, q: i32) -> (f32, f32) {
+        #[cfg(not(target_arch = "arm"))]
+        {
+            quadrant_by_bits(s, c, q)
+        }
+        #[cfg(target_arch = "arm")]
+        {
+            quadrant_by_negation(s, c, q)
+        }
+    }
+
+    /// Swap for odd `q`; the signs are bits 1 of `q` and `q + 1`, applied by
+    /// flipping the sign bit (one integer op a SIMD lane).
+    #[inline(always)]
+    #[cfg_attr(target_arch = "arm", allow(dead_code))]
+    pub(crate) fn quadrant_by_bits(s: f32, c: f32, q: i32) -> (f32, f32) {
         let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
         let sign = |v: f32, bit: i32| f32::from_bits(v.to_bits() ^ (((bit & 2) as u32) << 30));
         (sign(a, q), sign(b, q.wrapping_add(1)))
+    }
+
+    /// Swap and negate with float negations (no moves between a scalar
+    /// FPU's registers and the integer ones).
+    #[inline(always)]
+    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
+    pub(crate) fn quadrant_by_negation(s: f32, c: f32, q: i32) -> (f32, f32) {
+        let (sin, cos) = if q & 1 == 0 { (s, c) } else { (c, -s) };
+        if q & 2 == 0 {
+            (sin, cos)
+        } else {
+            (-sin, -cos)
+        }
     }
 
     /// `a` wrapped to `[-π, π]`, for `|a| < 3π`; equal to
@@ -255,6 +321,23 @@ mod tests {
         assert_eq!(kernel::exp_neg(0.0), 1.0);
         assert_eq!(kernel::exp_neg(-100.0), 0.0);
         assert_eq!(kernel::exp_neg(f32::NEG_INFINITY), 0.0);
+    }
+
+    #[test]
+    fn both_quadrant_forms_give_the_same_bits() {
+        for q in -9..9 {
+            for (s, c) in [(0.25f32, 0.75f32), (-0.5, 0.125), (0.0, -1.0), (-0.0, 1.0)] {
+                let (a, b) = (
+                    kernel::quadrant_by_bits(s, c, q),
+                    kernel::quadrant_by_negation(s, c, q),
+                );
+                assert_eq!(
+                    (a.0.to_bits(), a.1.to_bits()),
+                    (b.0.to_bits(), b.1.to_bits()),
+                    "q {q}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -141,6 +141,11 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Host: run the whole measurement this many times (each from a fresh
+    /// filter) and report the fastest, the run least disturbed by the rest
+    /// of the machine; every run's figure is printed too.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub repeat: u32,
     /// Where to run.
     #[arg(long, value_enum, default_value = "host")]
     pub target: BenchTarget,
@@ -307,12 +312,23 @@ fn bench_host(args: &BenchArgs) -> Result<String, String> {
     if args.firmware.is_some() {
         return Err("--firmware is for --target qemu".into());
     }
-    let run = run_host(
-        args.particles as usize,
-        args.detections as usize,
-        args.steps,
-        Duration::from_secs(1),
-    )?;
+    let mut runs = Vec::new();
+    for _ in 0..args.repeat {
+        runs.push(run_host(
+            args.particles as usize,
+            args.detections as usize,
+            args.steps,
+            Duration::from_secs(1),
+        )?);
+    }
+    let all: Vec<f64> = runs.iter().map(HostRun::ns_per_particle_step).collect();
+    let run = runs
+        .into_iter()
+        .min_by(|a, b| {
+            a.ns_per_particle_step()
+                .total_cmp(&b.ns_per_particle_step())
+        })
+        .ok_or("no run")?;
     let t = &run.totals;
     let memory = host_memory();
     if args.json {
@@ -324,6 +340,7 @@ fn bench_host(args: &BenchArgs) -> Result<String, String> {
             "steps": t.steps,
             "warmup_steps": WARMUP_STEPS,
             "ns_per_particle_step": run.ns_per_particle_step(),
+            "runs_ns_per_particle_step": all,
             "ns_per_step": t.total() as f64 / f64::from(t.steps),
             "phases_ns_per_particle_step": {
                 "predict": run.per_particle_step(t.predict),
@@ -345,14 +362,19 @@ fn bench_host(args: &BenchArgs) -> Result<String, String> {
     let _ = writeln!(
         s,
         "host, {} math, {} particles, {} detections: {:.2} ns per particle-step \
-         ({:.1} µs per step over {} steps after {} warm-up)",
+         ({:.1} µs per step over {} steps after {} warm-up; fastest of {} runs: {})",
         built.name(),
         run.particles,
         run.detections,
         run.ns_per_particle_step(),
         t.total() as f64 / f64::from(t.steps) / 1000.0,
         t.steps,
-        WARMUP_STEPS
+        WARMUP_STEPS,
+        all.len(),
+        all.iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(
         s,

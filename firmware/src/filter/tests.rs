@@ -586,17 +586,77 @@ fn both_moment_loop_orders_give_the_same_bits() {
             *v = sampling::uniform_in(&mut r, -3.0, 3.0);
         }
     }
-    for w in arrays[0].iter_mut() {
-        *w = kernel::exp_neg(-w.abs() * 5.0);
-    }
-    let [w, dx, dy, dt, c, s] = &arrays;
-    for chunks in [1, 7, BLOCK / LANES] {
-        let a = moment_lanes_by_moment(chunks, w, dx, dy, dt, c, s);
-        let b = moment_lanes_by_lane(chunks, w, dx, dy, dt, c, s);
+    // Some particles weightless, one out of the plane.
+    arrays[0][5] = f32::NEG_INFINITY;
+    arrays[1][5] = f32::INFINITY;
+    let [v, xs, ys, ts, c, s] = &arrays;
+    let origin = Pose::new(0.5, -0.25, 1.0);
+    for len in [1, 7, 30, BLOCK] {
+        let p = BlockParticles {
+            v: &v[..len],
+            xs: &xs[..len],
+            ys: &ys[..len],
+            ts: &ts[..len],
+            c,
+            s,
+        };
+        let a = moment_lanes_by_moment(&p, 3.0, origin);
+        let b = moment_lanes_by_lane(&p, 3.0, origin);
         for (ra, rb) in a.iter().zip(&b) {
             for (x, y) in ra.iter().zip(rb) {
-                assert_eq!(x.to_bits(), y.to_bits(), "{chunks} chunks");
+                assert!(x.is_finite(), "{len}: {a:?}");
+                assert_eq!(x.to_bits(), y.to_bits(), "{len} particles");
             }
         }
     }
+}
+
+#[test]
+fn the_scaled_known_penalty_matches_the_plain_one() {
+    // The fast form (unit vector scaled by √inv2var, "behind" as +2·inv2var)
+    // must score like the plain floored likelihood to within rounding.
+    let config = FilterConfig::default();
+    let inv2var = 0.5 / (config.bearing_sigma_rad * config.bearing_sigma_rad);
+    let floor = config.outlier_floor();
+    assert!(inv2var >= -floor);
+    let kc = KnownConsts {
+        inv2var,
+        neg_floor: -floor,
+        behind: 2.0 * inv2var,
+    };
+    let k = math::sqrt(inv2var);
+    let mut r = rng(77);
+    let mut worst = 0.0f32;
+    for _ in 0..20_000 {
+        let th = sampling::uniform_in(&mut r, -PI, PI);
+        let (s, c) = kernel::sin_cos(th);
+        let (x, y) = (
+            sampling::uniform_in(&mut r, -50.0, 50.0),
+            sampling::uniform_in(&mut r, -50.0, 50.0),
+        );
+        let (lx, ly) = (
+            sampling::uniform_in(&mut r, -50.0, 50.0),
+            sampling::uniform_in(&mut r, -50.0, 50.0),
+        );
+        // Bearings near the truth (inliers) and anywhere (outliers).
+        let truth = libm::atan2f(ly - y, lx - x) - th;
+        let z = if sampling::uniform(&mut r) < 0.5 {
+            truth + sampling::gaussian(&mut r, 0.05)
+        } else {
+            sampling::uniform_in(&mut r, -PI, PI)
+        };
+        let (sz, cz) = kernel::sin_cos(wrap_angle(z));
+        let plain = KnownDet { cz, sz, lx, ly };
+        let scaled = KnownDet {
+            cz: cz * k,
+            sz: sz * k,
+            lx,
+            ly,
+        };
+        let a = known_penalty::<false>(c, s, x, y, plain, &kc);
+        let b = known_penalty::<true>(c, s, x, y, scaled, &kc);
+        // Relative to the penalty, or to one nat for tiny ones.
+        worst = worst.max((a - b).abs() / a.abs().max(1.0));
+    }
+    assert!(worst < 1e-5, "worst difference {worst}");
 }
