@@ -1452,7 +1452,11 @@ impl BlockBuf {
 /// plus bearing, by rotating the detection's unit vector) with the
 /// direction to the landmark — no `atan2` per particle and detection (see
 /// [`innovation_sq`]). Each particle sums its terms in detection order.
-#[inline(always)]
+///
+/// Not inlined: it runs once a block, and its specialised loops (by
+/// detection grouping and floor form) would otherwise be copied into both
+/// callers.
+#[inline(never)]
 fn block_log_likelihoods<const L: usize>(
     xs: &[f32],
     ys: &[f32],
@@ -1509,24 +1513,17 @@ fn block_log_likelihoods<const L: usize>(
                     lx,
                     ly,
                 };
-                if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {
+                if !pass.behind_floors {
+                    // The plain form (a very wide bearing σ): one at a time.
+                    known_single::<false>(xs, ys, cs, sn, acc, a, &kc);
+                } else if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {
                     i += 3;
-                    if pass.behind_floors {
-                        known_quad::<true>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
-                    } else {
-                        known_quad::<false>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
-                    }
+                    known_quad::<true>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
                 } else if let Some(b) = known(i) {
                     i += 1;
-                    if pass.behind_floors {
-                        known_pair::<true>(xs, ys, cs, sn, acc, a, b, &kc);
-                    } else {
-                        known_pair::<false>(xs, ys, cs, sn, acc, a, b, &kc);
-                    }
-                } else if pass.behind_floors {
-                    known_single::<true>(xs, ys, cs, sn, acc, a, &kc);
+                    known_pair::<true>(xs, ys, cs, sn, acc, a, b, &kc);
                 } else {
-                    known_single::<false>(xs, ys, cs, sn, acc, a, &kc);
+                    known_single::<true>(xs, ys, cs, sn, acc, a, &kc);
                 }
             }
             Target::Class(class) => {
@@ -1620,6 +1617,18 @@ struct KnownConsts {
     behind: f32,
 }
 
+/// The trip count of a sweep over `n ≤ BLOCK` particles. On x86 a full
+/// block's is the constant [`BLOCK`], so the compiler vectorises it without
+/// a remainder; a scalar FPU gains nothing from the extra loop copy.
+#[inline(always)]
+fn sweep_len(n: usize) -> usize {
+    if cfg!(not(target_arch = "arm")) && n == BLOCK {
+        BLOCK
+    } else {
+        n.min(BLOCK)
+    }
+}
+
 /// Adds each particle's term for detection `a` to `acc`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -1632,13 +1641,7 @@ fn known_single<const F: bool>(
     a: KnownDet,
     kc: &KnownConsts,
 ) {
-    // A full block has a constant trip count (the compiler vectorises it
-    // without a remainder).
-    let len = if acc.len() == BLOCK {
-        BLOCK
-    } else {
-        acc.len().min(BLOCK)
-    };
+    let len = sweep_len(acc.len());
     let (xs, ys, cs, sn, acc) = (
         &xs[..len],
         &ys[..len],
@@ -1664,11 +1667,7 @@ fn known_pair<const F: bool>(
     b: KnownDet,
     kc: &KnownConsts,
 ) {
-    let len = if acc.len() == BLOCK {
-        BLOCK
-    } else {
-        acc.len().min(BLOCK)
-    };
+    let len = sweep_len(acc.len());
     let (xs, ys, cs, sn, acc) = (
         &xs[..len],
         &ys[..len],
@@ -1695,11 +1694,7 @@ fn known_quad<const F: bool>(
     d: [KnownDet; 4],
     kc: &KnownConsts,
 ) {
-    let len = if acc.len() == BLOCK {
-        BLOCK
-    } else {
-        acc.len().min(BLOCK)
-    };
+    let len = sweep_len(acc.len());
     let (xs, ys, cs, sn, acc) = (
         &xs[..len],
         &ys[..len],

@@ -17,7 +17,6 @@
 //! assert!(n.is_finite());
 //! ```
 
-use crate::math;
 use rand_core::Rng;
 
 /// A uniform variate in `[0, 1)` with 24 random bits (every `f32` step of
@@ -43,6 +42,9 @@ pub fn uniform_in<R: Rng + ?Sized>(rng: &mut R, lo: f32, hi: f32) -> f32 {
 ///
 /// Draws two uniforms per try and accepts about 79% of tries; the rejected
 /// tries are deterministic too, so the sequence depends on the seed alone.
+/// Always computed with `libm` (whatever the math backend): its shape must
+/// not depend on a build feature, and it is off the hot paths (the
+/// per-particle noise of `predict` is [`hashed_normals`]).
 #[inline]
 pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
     loop {
@@ -50,7 +52,7 @@ pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
         let v = 2.0 * uniform(rng) - 1.0;
         let s = u * u + v * v;
         if s > 0.0 && s < 1.0 {
-            return u * math::sqrt(-2.0 * math::ln(s) / s);
+            return u * libm::sqrtf(-2.0 * libm::logf(s) / s);
         }
     }
 }

@@ -660,3 +660,49 @@ fn the_scaled_known_penalty_matches_the_plain_one() {
     }
     assert!(worst < 1e-5, "worst difference {worst}");
 }
+
+#[test]
+fn grouped_sweeps_score_like_one_detection_at_a_time() {
+    // Seven known detections (a sweep of four, one of two, one single) and
+    // a class one in between, against the plain one-at-a-time form.
+    let map = ring_map(12, 10.0);
+    let truth = Pose::new(1.0, 0.5, 0.3);
+    let mut dets = detections_from(&map, truth, true);
+    dets.truncate(7);
+    dets.insert(5, detections_from(&map, truth, false)[8]);
+    let mut report = UpdateReport::default();
+    let config = FilterConfig::default();
+    let assoc = associate(&dets, &map, &mut report);
+    let fast = Pass::new(&config, &assoc, Lik::Robust(config.outlier_floor()));
+    assert!(fast.behind_floors);
+    let mut plain = Pass::new(&config, &assoc, Lik::Robust(config.outlier_floor()));
+    plain.behind_floors = false;
+    let mut r = rng(5);
+    let n = 50;
+    let xs: std::vec::Vec<f32> = (0..n)
+        .map(|_| truth.x + sampling::gaussian(&mut r, 2.0))
+        .collect();
+    let ys: std::vec::Vec<f32> = (0..n)
+        .map(|_| truth.y + sampling::gaussian(&mut r, 2.0))
+        .collect();
+    let ts: std::vec::Vec<f32> = (0..n)
+        .map(|_| wrap_angle(truth.theta + sampling::gaussian(&mut r, 0.5)))
+        .collect();
+    let (mut a, mut b) = (BlockBuf::new(), BlockBuf::new());
+    block_log_likelihoods(&xs, &ys, &ts, &fast, &map, &mut a);
+    block_log_likelihoods(&xs, &ys, &ts, &plain, &map, &mut b);
+    let floor = config.outlier_floor();
+    let mut floored = 0;
+    for k in 0..n {
+        assert!(a.ll[k].is_finite() && a.ll[k] <= 0.0);
+        assert!(
+            (a.ll[k] - b.ll[k]).abs() <= 1e-4 * b.ll[k].abs().max(1.0),
+            "{k}: {} vs {}",
+            a.ll[k],
+            b.ll[k]
+        );
+        floored += usize::from(a.ll[k] <= 8.0 * floor + 1e-3);
+    }
+    // The spread cloud has both well-matching and floored particles.
+    assert!(floored < n, "all floored");
+}
