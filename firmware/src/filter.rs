@@ -1595,17 +1595,43 @@ fn known_penalty<const BEHIND_FLOORS: bool>(
 ) -> f32 {
     let ux = c * d.cz - s * d.sz;
     let uy = s * d.cz + c * d.sz;
-    let g = if BEHIND_FLOORS {
+    if BEHIND_FLOORS {
         let (dx, dy) = (d.lx - x, d.ly - y);
         let dot = ux * dx + uy * dy;
         let cross = ux * dy - uy * dx;
-        let q = cross * cross / (dx * dx + dy * dy);
-        let ahead = dot > 0.0;
-        q + kernel::keep_if(!ahead, k.behind)
+        let r2 = dx * dx + dy * dy;
+        if cfg!(target_arch = "arm") {
+            scaled_penalty_by_branch(dot > 0.0, cross, r2, k)
+        } else {
+            scaled_penalty_by_mask(dot > 0.0, cross, r2, k)
+        }
     } else {
-        k.inv2var * innovation_sq(ux, uy, d.lx - x, d.ly - y)
-    };
-    kernel::min(g, k.neg_floor)
+        kernel::min(
+            k.inv2var * innovation_sq(ux, uy, d.lx - x, d.ly - y),
+            k.neg_floor,
+        )
+    }
+}
+
+/// The scaled penalty `min(cross² / r² (+ behind), −floor)` with a mask:
+/// branch-free, for SIMD (x86).
+#[inline(always)]
+fn scaled_penalty_by_mask(ahead: bool, cross: f32, r2: f32, k: &KnownConsts) -> f32 {
+    let q = cross * cross / r2;
+    kernel::min(q + kernel::keep_if(!ahead, k.behind), k.neg_floor)
+}
+
+/// The same bits by a branch, for the Cortex-M (no float select): a
+/// tracking cloud sees its landmarks ahead, so it is well predicted, and
+/// behind skips the division. Behind, `q + behind ≥ behind ≥ −floor`, so
+/// the masked form's minimum is `−floor` too.
+#[inline(always)]
+fn scaled_penalty_by_branch(ahead: bool, cross: f32, r2: f32, k: &KnownConsts) -> f32 {
+    if ahead {
+        kernel::min(cross * cross / r2, k.neg_floor)
+    } else {
+        k.neg_floor
+    }
 }
 
 /// The pass constants [`known_penalty`] needs.
@@ -1613,7 +1639,8 @@ fn known_penalty<const BEHIND_FLOORS: bool>(
 struct KnownConsts {
     inv2var: f32,
     neg_floor: f32,
-    /// `2 · inv2var`: what "behind" adds to a scaled `sin² e`.
+    /// `2 · inv2var`: what "behind" adds to a scaled `sin² e` (x86; the
+    /// Cortex-M branches instead).
     behind: f32,
 }
 

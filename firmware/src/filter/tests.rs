@@ -706,3 +706,32 @@ fn grouped_sweeps_score_like_one_detection_at_a_time() {
     // The spread cloud has both well-matching and floored particles.
     assert!(floored < n, "all floored");
 }
+
+#[test]
+fn the_masked_and_branching_penalties_give_the_same_bits() {
+    // x86 masks, the Cortex-M branches: the traces must not differ.
+    let k = KnownConsts {
+        inv2var: 410.0,
+        neg_floor: 8.2,
+        behind: 820.0,
+    };
+    let mut r = rng(12);
+    // r² is a sum of squares: never negative, never −0.
+    let cross_special = [0.0f32, -0.0, 1e-30, f32::INFINITY, f32::NAN, -1e30];
+    let r2_special = [0.0f32, 1e-38, 1e-30, f32::INFINITY, f32::NAN, 1e30];
+    for i in 0..20_000 {
+        let (cross, r2) = if i < 36 {
+            (cross_special[i % 6], r2_special[i / 6])
+        } else {
+            (
+                sampling::uniform_in(&mut r, -3.0, 3.0),
+                sampling::uniform_in(&mut r, 0.0, 9.0),
+            )
+        };
+        for ahead in [false, true] {
+            let a = scaled_penalty_by_mask(ahead, cross, r2, &k);
+            let b = scaled_penalty_by_branch(ahead, cross, r2, &k);
+            assert_eq!(a.to_bits(), b.to_bits(), "{ahead} {cross} {r2}");
+        }
+    }
+}
