@@ -693,6 +693,14 @@ impl<const N: usize> ParticleFilter<N> {
                 Lik::Gaussian
             };
             let pass = Pass::new(&self.config, &assoc, lik);
+            // A converged cloud whose prior weights are already below a
+            // stage's budget would leave the first stage nothing to spend
+            // (β ≈ 0, then a full-width jitter that throws away what the
+            // cloud knew): resample it first, without jitter. (A spread
+            // cloud keeps the jitter: it is the diversity it converges by.)
+            if matches!(lik, Lik::Robust(_)) && self.n_eff() < self.config.stage_ess * n {
+                self.resample_to(self.len, rng);
+            }
             let mut remaining = 1.0f32;
             while report.stages < self.config.max_stages && remaining > 0.0 {
                 self.log_likelihoods(&pass, map);
@@ -1798,8 +1806,13 @@ struct BlockParticles<'a> {
 #[inline(always)]
 fn moment_terms(p: &BlockParticles, k: usize, vmax: f32, origin: Pose) -> (f32, f32, f32, f32) {
     let w = kernel::exp_neg(p.v[k] - vmax);
-    // A weightless particle adds nothing, even if it left the plane.
+    // A weightless particle adds nothing, even if it left the plane. x86
+    // masks (branch-free); the Cortex-M branches once for all three (no
+    // float select; weightless particles are rare). The same bits.
     let live = w > 0.0;
+    if cfg!(target_arch = "arm") && !live {
+        return (w, 0.0, 0.0, 0.0);
+    }
     let dx = kernel::keep_if(live, p.xs[k] - origin.x);
     let dy = kernel::keep_if(live, p.ys[k] - origin.y);
     let dt = kernel::keep_if(live, kernel::wrap(p.ts[k] - origin.theta));

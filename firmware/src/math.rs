@@ -264,6 +264,16 @@ pub mod kernel {
     /// `e^x` for `x ≤ 0`; `0` below `-87` (where `e^x` would be subnormal).
     #[inline(always)]
     pub fn exp_neg(x: f32) -> f32 {
+        // x86 clamps and selects (branch-free, vectorised); the Cortex-M
+        // branches: no float select there, and a weight that small is rare
+        // and skips the polynomial. The same bits: `0` for `x ≤ −87` and NaN,
+        // the same polynomial otherwise.
+        // `!(x > -87)`: NaN too, in one compare.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let tiny = !(x > -87.0);
+        if cfg!(target_arch = "arm") && tiny {
+            return 0.0;
+        }
         let x = max(x, -87.0);
         let (n, ni) = round_int(x * core::f32::consts::LOG2_E);
         let r = (x - n * 0.693_359_4) - n * -2.121_944_4e-4;
@@ -280,10 +290,10 @@ pub mod kernel {
         // p · 2^n, n in [-126, 0]: build 2^n from its exponent bits.
         let scale = f32::from_bits(((ni + 127) as u32) << 23);
         let y = p * scale;
-        if x <= -87.0 {
-            0.0
-        } else {
+        if cfg!(target_arch = "arm") || x > -87.0 {
             y
+        } else {
+            0.0
         }
     }
 }
