@@ -1489,7 +1489,6 @@ fn block_log_likelihoods<const L: usize>(
     let kc = KnownConsts {
         inv2var,
         neg_floor: -floor,
-        behind: 2.0 * inv2var,
     };
     let dir_scale = if pass.behind_floors {
         math::sqrt(inv2var)
@@ -1590,8 +1589,8 @@ struct KnownDet {
 /// With `BEHIND_FLOORS` (the pass knows that a landmark behind the measured
 /// direction always scores the floor: `inv2var ≥ −floor`) the detection's
 /// unit vector comes scaled by `√inv2var`, so the penalty needs no multiply,
-/// and "behind" adds `2 · inv2var` instead of selecting `2 − sin² e`: both
-/// score the floor. Two SIMD operations fewer per particle and detection.
+/// and "behind" scores the floor directly instead of through `2 − sin² e`:
+/// three SIMD operations fewer per particle and detection.
 #[inline(always)]
 fn known_penalty<const BEHIND_FLOORS: bool>(
     c: f32,
@@ -1621,18 +1620,18 @@ fn known_penalty<const BEHIND_FLOORS: bool>(
     }
 }
 
-/// The scaled penalty `min(cross² / r² (+ behind), −floor)` with a mask:
-/// branch-free, for SIMD (x86).
+/// The scaled penalty `min(cross² / r², −floor)` ahead, `−floor` behind,
+/// with a mask: branch-free, for SIMD (x86). Behind, `r²` is masked to
+/// `+0`, so the quotient is `+inf` (or NaN for `cross = 0`) and the minimum
+/// is `−floor`.
 #[inline(always)]
 fn scaled_penalty_by_mask(ahead: bool, cross: f32, r2: f32, k: &KnownConsts) -> f32 {
-    let q = cross * cross / r2;
-    kernel::min(q + kernel::keep_if(!ahead, k.behind), k.neg_floor)
+    kernel::min(cross * cross / kernel::keep_if(ahead, r2), k.neg_floor)
 }
 
 /// The same bits by a branch, for the Cortex-M (no float select): a
 /// tracking cloud sees its landmarks ahead, so it is well predicted, and
-/// behind skips the division. Behind, `q + behind ≥ behind ≥ −floor`, so
-/// the masked form's minimum is `−floor` too.
+/// behind skips the division.
 #[inline(always)]
 fn scaled_penalty_by_branch(ahead: bool, cross: f32, r2: f32, k: &KnownConsts) -> f32 {
     if ahead {
@@ -1647,9 +1646,6 @@ fn scaled_penalty_by_branch(ahead: bool, cross: f32, r2: f32, k: &KnownConsts) -
 struct KnownConsts {
     inv2var: f32,
     neg_floor: f32,
-    /// `2 · inv2var`: what "behind" adds to a scaled `sin² e` (x86; the
-    /// Cortex-M branches instead).
-    behind: f32,
 }
 
 /// The trip count of a sweep over `n ≤ BLOCK` particles. On x86 a full

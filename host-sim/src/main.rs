@@ -390,8 +390,16 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(line) => {
-            println!("{line}");
-            ExitCode::SUCCESS
+            // A reader that stops early (`| head`) is not an error; any
+            // other failure to write the result is.
+            use std::io::Write;
+            match writeln!(std::io::stdout(), "{line}") {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                    eprintln!("host-sim: writing the result: {e}");
+                    ExitCode::FAILURE
+                }
+                _ => ExitCode::SUCCESS,
+            }
         }
         Err(e) => {
             eprintln!("host-sim: {e}");

@@ -622,7 +622,6 @@ fn the_scaled_known_penalty_matches_the_plain_one() {
     let kc = KnownConsts {
         inv2var,
         neg_floor: -floor,
-        behind: 2.0 * inv2var,
     };
     let k = math::sqrt(inv2var);
     let mut r = rng(77);
@@ -713,7 +712,6 @@ fn the_masked_and_branching_penalties_give_the_same_bits() {
     let k = KnownConsts {
         inv2var: 410.0,
         neg_floor: 8.2,
-        behind: 820.0,
     };
     let mut r = rng(12);
     // r² is a sum of squares: never negative, never −0.
