@@ -772,8 +772,10 @@ impl<const N: usize> ParticleFilter<N> {
             self.w_slow = avg;
             self.w_fast = avg;
         } else {
-            // 1 − (1 − α)^D, as exp(D · ln(1 − α)).
-            let per = |alpha: f32| 1.0 - math::exp(detections as f32 * math::ln(1.0 - alpha));
+            // 1 − (1 − α)^D = −expm1(D · log1p(−α)): for α of 10⁻⁴ the
+            // plain exp(D · ln(1 − α)) loses most of its digits, and with a
+            // fast-math ln nearly all. Always libm: two calls an update.
+            let per = |alpha: f32| -libm::expm1f(detections as f32 * libm::log1pf(-alpha));
             self.w_slow += per(r.alpha_slow) * (avg - self.w_slow);
             self.w_fast += per(r.alpha_fast) * (avg - self.w_fast);
         }
