@@ -33,6 +33,21 @@
 //! step's measurements finish the job. Once the cloud has converged, the full
 //! robust update passes in one stage.
 //!
+//! ## One pass, the same bits on every target
+//!
+//! An update that needs no progressive correction reads the particles once,
+//! in blocks of 64: the log-likelihoods, and with them the moments of the
+//! updated weights (taken about each block's largest log-weight and rescaled
+//! as the running largest grows), which give the effective sample size, the
+//! estimate ([`ParticleFilter::estimate`] returns it until the particles
+//! move) and augmented MCL's likelihood average. Sums run in four
+//! interleaved lanes added in a fixed order, and where the host and the
+//! Cortex-M want different code (SIMD-friendly masks and sums on x86,
+//! branches and register-resident sums on the Cortex-M), both forms compute
+//! the same bits; tests hold each pair equal, and the HIL tests hold the
+//! host's and the QEMU board's traces byte-identical. docs/BENCHMARKS.md has
+//! what each part costs.
+//!
 //! # Examples
 //!
 //! ```
