@@ -1539,15 +1539,15 @@ fn block_log_likelihoods<const L: usize>(
                 };
                 if !pass.behind_floors {
                     // The plain form (a very wide bearing σ): one at a time.
-                    known_single::<false>(xs, ys, cs, sn, acc, a, &kc);
+                    known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
                 } else if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {
                     i += 3;
-                    known_quad::<true>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
+                    known_sweep::<true, 4>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
                 } else if let Some(b) = known(i) {
                     i += 1;
-                    known_pair::<true>(xs, ys, cs, sn, acc, a, b, &kc);
+                    known_sweep::<true, 2>(xs, ys, cs, sn, acc, [a, b], &kc);
                 } else {
-                    known_single::<true>(xs, ys, cs, sn, acc, a, &kc);
+                    known_sweep::<true, 1>(xs, ys, cs, sn, acc, [a], &kc);
                 }
             }
             Target::Class(class) => {
@@ -1677,16 +1677,17 @@ fn sweep_len(n: usize) -> usize {
     }
 }
 
-/// Adds each particle's term for detection `a` to `acc`.
+/// Subtracts each particle's penalties for the `G` detections `d`, in
+/// order, from `acc` (one sweep over the block for up to four detections).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn known_single<const F: bool>(
+fn known_sweep<const F: bool, const G: usize>(
     xs: &[f32],
     ys: &[f32],
     cs: &[f32],
     sn: &[f32],
     acc: &mut [f32],
-    a: KnownDet,
+    d: [KnownDet; G],
     kc: &KnownConsts,
 ) {
     let len = sweep_len(acc.len());
@@ -1698,61 +1699,11 @@ fn known_single<const F: bool>(
         &mut acc[..len],
     );
     for k in 0..len {
-        acc[k] -= known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], a, kc);
-    }
-}
-
-/// Adds each particle's terms for detections `a` then `b` to `acc`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn known_pair<const F: bool>(
-    xs: &[f32],
-    ys: &[f32],
-    cs: &[f32],
-    sn: &[f32],
-    acc: &mut [f32],
-    a: KnownDet,
-    b: KnownDet,
-    kc: &KnownConsts,
-) {
-    let len = sweep_len(acc.len());
-    let (xs, ys, cs, sn, acc) = (
-        &xs[..len],
-        &ys[..len],
-        &cs[..len],
-        &sn[..len],
-        &mut acc[..len],
-    );
-    for k in 0..len {
-        let pa = known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], a, kc);
-        let pb = known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], b, kc);
-        acc[k] = (acc[k] - pa) - pb;
-    }
-}
-
-/// Adds each particle's terms for four detections, in order, to `acc`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn known_quad<const F: bool>(
-    xs: &[f32],
-    ys: &[f32],
-    cs: &[f32],
-    sn: &[f32],
-    acc: &mut [f32],
-    d: [KnownDet; 4],
-    kc: &KnownConsts,
-) {
-    let len = sweep_len(acc.len());
-    let (xs, ys, cs, sn, acc) = (
-        &xs[..len],
-        &ys[..len],
-        &cs[..len],
-        &sn[..len],
-        &mut acc[..len],
-    );
-    for k in 0..len {
-        let p = |j: usize| known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], d[j], kc);
-        acc[k] = (((acc[k] - p(0)) - p(1)) - p(2)) - p(3);
+        let mut a = acc[k];
+        for det in d {
+            a -= known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], det, kc);
+        }
+        acc[k] = a;
     }
 }
 
