@@ -682,8 +682,8 @@ impl<const N: usize> ParticleFilter<N> {
         let floor = self.config.outlier_floor();
         let pass = Pass::new(&self.config, &assoc, Lik::Robust(floor));
         // One pass: log-likelihoods into scratch, and the moments of the
-        // updated weights (effective sample size, estimate, marginal
-        // likelihood) as if the full update were applied.
+        // weights the full update would give (effective sample size,
+        // estimate) with augmented MCL's likelihood average.
         let moments = self.weigh(&pass, map);
         self.track_likelihood(assoc.len(), &moments);
         let full_ess = moments.n_eff();
