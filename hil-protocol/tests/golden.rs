@@ -353,21 +353,7 @@ fn device_ack() {
 #[test]
 fn device_step_output() {
     check_device(
-        DeviceMsg::StepOutput(StepOutput {
-            seq: 1,
-            estimate: [1.0, -1.0, 0.5],
-            cov: [0.25, 0.0, 0.0, 0.25, 0.0, 0.5],
-            n_eff: 150.0,
-            odometry: [1.0, -1.0, 0.5],
-            wheels: [0.5, 1.0],
-            command: [0.75, 0.5],
-            used: 2,
-            rejected: 1,
-            stages: 0,
-            flags: StepOutput::FLAG_RESAMPLED | StepOutput::FLAG_PLAN_DONE,
-            plan_index: 3,
-            dropped_frames: 200,
-        }),
+        DeviceMsg::StepOutput(common::sample_step_output()),
         &[
             0x02, 0x01, 0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x80, 0xBF, 0x00, 0x00, 0x00, 0x3F,
             0x00, 0x00, 0x80, 0x3E, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,

@@ -234,6 +234,26 @@ pub fn every_host_msg() -> Vec<HostMsg> {
     ]
 }
 
+/// The step output of the golden bytes (`golden.rs`), also one of
+/// [`every_device_msg`].
+pub fn sample_step_output() -> StepOutput {
+    StepOutput {
+        seq: 1,
+        estimate: [1.0, -1.0, 0.5],
+        cov: [0.25, 0.0, 0.0, 0.25, 0.0, 0.5],
+        n_eff: 150.0,
+        odometry: [1.0, -1.0, 0.5],
+        wheels: [0.5, 1.0],
+        command: [0.75, 0.5],
+        used: 2,
+        rejected: 1,
+        stages: 0,
+        flags: StepOutput::FLAG_RESAMPLED | StepOutput::FLAG_PLAN_DONE,
+        plan_index: 3,
+        dropped_frames: 200,
+    }
+}
+
 /// One message of every device kind (and every error code).
 pub fn every_device_msg() -> Vec<DeviceMsg> {
     let mut v = vec![
@@ -245,21 +265,7 @@ pub fn every_device_msg() -> Vec<DeviceMsg> {
             max_detections: 64,
         },
         DeviceMsg::Ack { what: 7 },
-        DeviceMsg::StepOutput(StepOutput {
-            seq: 1,
-            estimate: [1.0, -1.0, 0.5],
-            cov: [0.25, 0.0, 0.0, 0.25, 0.0, 0.5],
-            n_eff: 150.0,
-            odometry: [1.0, -1.0, 0.5],
-            wheels: [0.5, 1.0],
-            command: [0.75, 0.5],
-            used: 2,
-            rejected: 1,
-            stages: 0,
-            flags: StepOutput::FLAG_RESAMPLED | StepOutput::FLAG_PLAN_DONE,
-            plan_index: 3,
-            dropped_frames: 200,
-        }),
+        DeviceMsg::StepOutput(sample_step_output()),
         DeviceMsg::Particles {
             seq: 1,
             offset: 32,
