@@ -17,6 +17,8 @@
 //!   extended to the core's cumulative counts ([`firmware::hal::WheelEncoders`]).
 //! - [`motor`]: DIR+PWM H-bridges, speed set-point to duty
 //!   ([`firmware::hal::Motors`]).
+//! - [`speed`]: closed-loop wheel speeds, a PI controller per wheel on the
+//!   encoder rate, run at a fixed rate ([`speed::SpeedLoop`]).
 //! - [`sensor`]: the bearing camera's binary frame, a resynchronising
 //!   streaming parser, and the camera on a UART or on I2C
 //!   ([`firmware::hal::BearingSensor`]).
@@ -49,3 +51,4 @@
 pub mod encoder;
 pub mod motor;
 pub mod sensor;
+pub mod speed;

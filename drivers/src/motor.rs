@@ -397,3 +397,29 @@ where
         self.apply(left, right)
     }
 }
+
+impl<LP, LD, RP, RD> crate::speed::DutyMotors for DriveMotors<LP, LD, RP, RD>
+where
+    LP: SetDutyCycle,
+    LD: OutputPin,
+    RP: SetDutyCycle,
+    RD: OutputPin,
+{
+    /// Each signed duty straight to its bridge (no [`DutyMap`]: the speed
+    /// loop has its own feed-forward): positive forward, negative backward,
+    /// 0 (or NaN) stop; magnitudes clamped to 1.
+    fn set_duties(&mut self, duties: crate::speed::Duties) -> Result<(), MotorError> {
+        self.apply(signed_drive(duties.left), signed_drive(duties.right))
+    }
+}
+
+/// The [`Drive`] of a signed duty fraction.
+pub fn signed_drive(duty: f32) -> Drive {
+    if duty > 0.0 {
+        Drive::Forward(duty.min(1.0))
+    } else if duty < 0.0 {
+        Drive::Reverse((-duty).min(1.0))
+    } else {
+        Drive::Stop
+    }
+}
