@@ -8,8 +8,9 @@
 //! measured speed, and sets each motor's duty from its [`WheelPi`]:
 //!
 //! ```text
-//! duty = ff(target) + kp · e + ∫ ki · e dt      e = target − measured
+//! duty = ff(target) + kp · e + ∫ ki · e dt      e = reference − measured
 //! ff(v) = sign(v) · (ff_offset + ff_slope · |v|)   (0 for a stopped wheel)
+//! reference: the target through a first-order lag of reference_time_constant_s
 //! ```
 //!
 //! - **Feed-forward** from a measured duty-to-speed line: `ff_slope` is
@@ -17,6 +18,15 @@
 //!   line), `ff_offset` the duty where the wheel starts turning (the
 //!   motor's dead band). The PI terms only correct what the line gets wrong,
 //!   so the loop is fast with small gains.
+//! - **A reference model** (two degrees of freedom): the feed-forward
+//!   drives the motor with the new set-point at once, and the PI compares
+//!   the measured speed with the set-point through a lag as long as the
+//!   motor's own (`reference_time_constant_s`), i.e. with what the motor
+//!   can do. Without it the integral charges during every rise (the
+//!   measured speed lags the target although the feed-forward is right) and
+//!   the wheel overshoots; with it a step settles in about the motor's time
+//!   constant with no overshoot, and the PI's whole effort goes to load,
+//!   battery and friction.
 //! - **Saturation**: the duty is clamped to `±max_duty`.
 //! - **Anti-windup** by conditional integration: while the output is
 //!   saturated, the integral only takes steps that move the output back
@@ -43,6 +53,7 @@
 //!     gains: SpeedGains { kp: 0.5, ki: 5.0, ff_slope: 1.0, ff_offset: 0.1, max_duty: 1.0 },
 //!     stop_below_mps: 0.005,
 //!     speed_filter: 1.0,
+//!     reference_time_constant_s: 0.05,
 //! };
 //! let mut lp = SpeedLoop::new(config).unwrap();
 //! lp.update(EncoderCounts { left: 0, right: 0 }); // first tick: the reference
@@ -87,6 +98,9 @@ pub struct SpeedLoopConfig {
     /// `(0, 1]` (1: no filtering). One tick of quantisation is
     /// `metres_per_tick · rate_hz` m/s, which the filter smooths.
     pub speed_filter: f32,
+    /// Time constant of the reference model the PI tracks, s (about the
+    /// motor's own; 0: the PI tracks the set-point itself).
+    pub reference_time_constant_s: f32,
 }
 
 /// Why a [`SpeedLoopConfig`] was refused.
@@ -106,6 +120,8 @@ pub enum SpeedConfigError {
     Stop,
     /// `speed_filter` is not in `(0, 1]`.
     Filter,
+    /// `reference_time_constant_s` is negative or not finite.
+    Reference,
 }
 
 impl core::fmt::Display for SpeedConfigError {
@@ -117,6 +133,9 @@ impl core::fmt::Display for SpeedConfigError {
             SpeedConfigError::Limit => "max_duty must be in (0, 1] and ff_offset in [0, max_duty)",
             SpeedConfigError::Stop => "stop_below_mps must be finite and non-negative",
             SpeedConfigError::Filter => "speed_filter must be in (0, 1]",
+            SpeedConfigError::Reference => {
+                "reference_time_constant_s must be finite and non-negative"
+            }
         })
     }
 }
@@ -148,6 +167,9 @@ impl SpeedLoopConfig {
         }
         if !(pos(self.speed_filter) && self.speed_filter <= 1.0) {
             return Err(SpeedConfigError::Filter);
+        }
+        if !nonneg(self.reference_time_constant_s) {
+            return Err(SpeedConfigError::Reference);
         }
         Ok(())
     }
@@ -211,14 +233,30 @@ impl WheelPi {
     /// A stop set-point (or a non-finite input) gives 0 and clears the
     /// integral.
     pub fn update(&mut self, target_mps: f32, measured_mps: f32, dt_s: f32) -> f32 {
+        self.update_with_reference(target_mps, target_mps, measured_mps, dt_s)
+    }
+
+    /// [`Self::update`] with the error taken from `reference_mps` (the
+    /// target through the reference model) rather than the target; the
+    /// feed-forward and the stop still follow the target.
+    pub fn update_with_reference(
+        &mut self,
+        target_mps: f32,
+        reference_mps: f32,
+        measured_mps: f32,
+        dt_s: f32,
+    ) -> f32 {
         let g = self.gains;
-        if !(target_mps.is_finite() && measured_mps.is_finite() && dt_s.is_finite())
+        if !(target_mps.is_finite()
+            && reference_mps.is_finite()
+            && measured_mps.is_finite()
+            && dt_s.is_finite())
             || abs(target_mps) <= self.stop_below_mps
         {
             self.reset();
             return 0.0;
         }
-        let e = target_mps - measured_mps;
+        let e = reference_mps - measured_mps;
         let ff = self.feed_forward(target_mps);
         let p = g.kp * e;
         let limit = g.max_duty;
@@ -317,6 +355,9 @@ pub struct SpeedLoop {
     right: WheelPi,
     last: Option<EncoderCounts>,
     targets: WheelSpeeds,
+    reference: WheelSpeeds,
+    /// The reference model's step per period, `1 − exp(−dt / τ)`.
+    reference_step: f32,
     measured: WheelSpeeds,
     duties: Duties,
 }
@@ -331,9 +372,20 @@ impl SpeedLoop {
             right: WheelPi::new(config.gains, config.stop_below_mps),
             last: None,
             targets: WheelSpeeds::STOP,
+            reference: WheelSpeeds::STOP,
+            reference_step: if config.reference_time_constant_s > 0.0 {
+                1.0 - libm::expf(-1.0 / (config.rate_hz * config.reference_time_constant_s))
+            } else {
+                1.0
+            },
             measured: WheelSpeeds::STOP,
             duties: Duties::STOP,
         })
+    }
+
+    /// The reference model's speeds (what the PIs track), m/s.
+    pub fn reference(&self) -> WheelSpeeds {
+        self.reference
     }
 
     /// The configuration.
@@ -377,6 +429,7 @@ impl SpeedLoop {
         self.right.reset();
         self.last = None;
         self.targets = WheelSpeeds::STOP;
+        self.reference = WheelSpeeds::STOP;
         self.measured = WheelSpeeds::STOP;
         self.duties = Duties::STOP;
     }
@@ -396,13 +449,22 @@ impl SpeedLoop {
                 left_mps: self.measured.left_mps + a * (raw_l - self.measured.left_mps),
                 right_mps: self.measured.right_mps + a * (raw_r - self.measured.right_mps),
             };
+            let (t, b, stop) = (self.targets, self.reference_step, c.stop_below_mps);
+            // A stopped wheel's reference restarts from rest.
+            let follow = |r: f32, t: f32| if abs(t) <= stop { 0.0 } else { r + b * (t - r) };
+            self.reference = WheelSpeeds {
+                left_mps: follow(self.reference.left_mps, t.left_mps),
+                right_mps: follow(self.reference.right_mps, t.right_mps),
+            };
+            let r = self.reference;
+            let m = self.measured;
             self.duties = Duties {
                 left: self
                     .left
-                    .update(self.targets.left_mps, self.measured.left_mps, dt),
+                    .update_with_reference(t.left_mps, r.left_mps, m.left_mps, dt),
                 right: self
                     .right
-                    .update(self.targets.right_mps, self.measured.right_mps, dt),
+                    .update_with_reference(t.right_mps, r.right_mps, m.right_mps, dt),
             };
         } else {
             self.duties = Duties {

@@ -25,6 +25,7 @@ fn config() -> SpeedLoopConfig {
         gains: GAINS,
         stop_below_mps: 0.005,
         speed_filter: 1.0,
+        reference_time_constant_s: 0.0,
     }
 }
 
@@ -162,6 +163,10 @@ fn bad_configurations_are_refused() {
     assert_eq!(with(|c| c.gains.ff_offset = 1.0), SpeedConfigError::Limit);
     assert_eq!(with(|c| c.stop_below_mps = -0.1), SpeedConfigError::Stop);
     assert_eq!(with(|c| c.speed_filter = 0.0), SpeedConfigError::Filter);
+    assert_eq!(
+        with(|c| c.reference_time_constant_s = -1.0),
+        SpeedConfigError::Reference
+    );
 }
 
 /// Encoders that fail on demand.
@@ -223,4 +228,30 @@ fn an_encoder_failure_stops_the_motors_and_resets_the_loop() {
     assert_eq!(hal::Error::kind(&e), ErrorKind::Bus);
     assert_eq!(*out.0.last().unwrap(), Duties::STOP);
     assert_eq!(lp.targets(), WheelSpeeds::STOP);
+}
+
+#[test]
+fn the_reference_model_lags_the_target_by_its_time_constant() {
+    let mut lp = SpeedLoop::new(SpeedLoopConfig {
+        reference_time_constant_s: 0.05,
+        ..config()
+    })
+    .unwrap();
+    lp.update(EncoderCounts::default());
+    lp.set_targets(WheelSpeeds {
+        left_mps: 0.4,
+        right_mps: 0.0,
+    });
+    // Five periods of 10 ms: one time constant, 1 − 1/e of the way.
+    for _ in 0..5 {
+        lp.update(EncoderCounts::default());
+    }
+    let r = lp.reference();
+    assert!((r.left_mps - 0.4 * (1.0 - (-1.0f32).exp())).abs() < 1e-4, "{r:?}");
+    assert_eq!(r.right_mps, 0.0);
+    // The PI pushes on the reference's error only, so a wheel that keeps
+    // up with the reference gets exactly the feed-forward.
+    let mut pi = WheelPi::new(GAINS, 0.005);
+    let u = pi.update_with_reference(0.4, 0.2, 0.2, 0.01);
+    assert!((u - pi.feed_forward(0.4)).abs() < 1e-6);
 }

@@ -9,7 +9,8 @@
 //!
 //! - A run: [`config`] (what to run), [`world`] (the simulated robot, map
 //!   and sensors), [`sim`] (the world against the firmware on a target),
-//!   [`record`], [`output`] and [`dataset`] (what a run writes).
+//!   [`record`], [`output`] and [`dataset`] (what a run writes), and
+//!   [`robot_file`] (`robot.toml`: the robot the board is built for).
 //! - The link to the firmware: [`link`] (transports, the fault injector,
 //!   the protocol client) and [`qemu`] (the board in QEMU, and its build).
 //! - Measuring: [`eval`] (scenarios over seeds against the bound of
@@ -32,6 +33,7 @@ pub mod pick;
 pub mod plots;
 pub mod qemu;
 pub mod record;
+pub mod robot_file;
 pub mod sim;
 pub mod viewer;
 pub mod world;

@@ -7,7 +7,7 @@
 //! bearings. Each concern draws from its own seeded stream (map, motion,
 //! sensor), so changing, say, the sensor noise does not change the map.
 
-use crate::config::{Correspondence, Obs, SimConfig};
+use crate::config::{Correspondence, MotorModel, Obs, SimConfig};
 use crate::record::DetectionRecord;
 use firmware::geometry::{bearing, in_view, wrap};
 use firmware::hal::{Detection, Detections, EncoderCounts, WheelSpeeds};
@@ -17,6 +17,8 @@ use firmware::sampling;
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 use std::f64::consts::PI;
+
+pub mod motor;
 
 /// Stream identifiers mixed into the run seed, one per concern.
 const MAP_STREAM: u64 = 0x6d61_7000;
@@ -63,6 +65,9 @@ pub struct World {
     sensor_rng: XorShiftRng,
     cfg: SensorModel,
     noise: crate::config::WorldNoise,
+    /// The motors under the wheel-speed loop (`--motor-model lag`); `None`:
+    /// ideal wheels.
+    lag: Option<motor::LagWheels>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -98,7 +103,18 @@ impl World {
                 outlier_rate: cfg.outlier_rate,
             },
             noise: cfg.world,
+            lag: (cfg.motor_model == MotorModel::Lag).then(|| {
+                motor::LagWheels::new(
+                    &crate::robot_file::RobotFile::builtin(),
+                    cfg.robot.metres_per_tick(),
+                )
+            }),
         }
+    }
+
+    /// The wheels' true rim speeds now, m/s (`--motor-model lag` only).
+    pub fn wheel_speeds(&self) -> Option<[f64; 2]> {
+        self.lag.as_ref().map(motor::LagWheels::speeds)
     }
 
     /// The landmarks.
@@ -161,7 +177,14 @@ impl World {
     /// Drives the robot for `dt_s` at the wheel set-points: the actuators
     /// realise them with noise, the encoders count the wheels' rotation
     /// (with miscounts), and the ground travel differs by slip.
+    ///
+    /// With `--motor-model lag` the set-points are the wheel-speed loop's
+    /// targets instead, and the wheels move as the motor model under that
+    /// loop does (see [`Self::apply_lag`]).
     pub fn apply(&mut self, wheels: WheelSpeeds, dt_s: f32) {
+        if self.lag.is_some() {
+            return self.apply_lag(wheels, dt_s);
+        }
         let dt = f64::from(dt_s);
         let mpt = f64::from(self.robot.metres_per_tick());
         let mut ground = [0.0f64; 2];
@@ -189,6 +212,62 @@ impl World {
             };
             self.enc[i] += rotation / mpt + miscount;
         }
+        self.move_by(ground);
+    }
+
+    /// [`Self::apply`] through the motor model: each step draws one gain per
+    /// motor (the actuator noise: a battery's sag, a motor's spread) that
+    /// the loop has to correct; the loop reads the encoder counts at its
+    /// rate, the motors lag; slip and miscounts are drawn per step as in
+    /// the ideal model.
+    fn apply_lag(&mut self, wheels: WheelSpeeds, dt_s: f32) {
+        let Some(lag) = self.lag.as_mut() else {
+            return;
+        };
+        let dt = f64::from(dt_s);
+        let mpt = f64::from(self.robot.metres_per_tick());
+        let mut gains = [1.0f64; 2];
+        for g in &mut gains {
+            *g += f64::from(sampling::gaussian(
+                &mut self.motion_rng,
+                self.noise.actuator_sigma,
+            ));
+        }
+        lag.set_targets(wheels);
+        let n = lag.substeps(dt);
+        let h = dt / f64::from(n);
+        let mut rotation = [0.0f64; 2];
+        for _ in 0..n {
+            let counts = EncoderCounts {
+                left: (self.enc[0].round() as i64) as i32,
+                right: (self.enc[1].round() as i64) as i32,
+            };
+            let d = lag.tick(counts, gains, h);
+            for i in 0..2 {
+                rotation[i] += d[i];
+                self.enc[i] += d[i] / mpt;
+            }
+        }
+        let mut ground = [0.0f64; 2];
+        for i in 0..2 {
+            let slip = 1.0
+                + f64::from(sampling::gaussian(
+                    &mut self.motion_rng,
+                    self.noise.slip_sigma,
+                ));
+            ground[i] = rotation[i] * slip;
+            if rotation[i] != 0.0 {
+                self.enc[i] += f64::from(sampling::gaussian(
+                    &mut self.motion_rng,
+                    self.noise.tick_sigma,
+                ));
+            }
+        }
+        self.move_by(ground);
+    }
+
+    /// Moves the robot by its wheels' ground travel (exact arc).
+    fn move_by(&mut self, ground: [f64; 2]) {
         let b = f64::from(self.robot.wheel_base_m);
         let ds = 0.5 * (ground[0] + ground[1]);
         let dth = (ground[1] - ground[0]) / b;

@@ -74,6 +74,36 @@ pub enum Correspondence {
     Class,
 }
 
+/// How the world's wheels follow the firmware's set-points.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MotorModel {
+    /// Each wheel turns at its set-point for the whole step (with the
+    /// actuator noise): the firmware's set-points are the wheel speeds.
+    #[default]
+    Ideal,
+    /// `robot.toml`'s motor (first-order lag, dead band, saturation) under
+    /// the board's wheel-speed PI (`robot_drivers::speed`) at its rate, on
+    /// the world's encoder counts (`world::motor`).
+    Lag,
+}
+
+impl MotorModel {
+    /// Whether this is the default (`ideal`; `config.toml` then leaves the
+    /// key out, so files written before the key existed stay the same).
+    pub fn is_ideal(&self) -> bool {
+        *self == MotorModel::Ideal
+    }
+
+    /// The model's name as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotorModel::Ideal => "ideal",
+            MotorModel::Lag => "lag",
+        }
+    }
+}
+
 /// Noise of the simulated world (the truth the filter does not see).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -149,6 +179,10 @@ pub struct SimConfig {
     pub filter_bearing_noise_deg: Option<f32>,
     /// Filter class-confusion probability, if not the sensor's own.
     pub filter_class_confusion: Option<f32>,
+    /// How the wheels follow the set-points (`motor_model` in the TOML,
+    /// `--motor-model`; absent means `ideal`).
+    #[serde(skip_serializing_if = "MotorModel::is_ideal")]
+    pub motor_model: MotorModel,
     /// World noise.
     pub world: WorldNoise,
     /// The robot.
@@ -184,6 +218,7 @@ impl Default for SimConfig {
             guard_margin_m: 0.5,
             filter_bearing_noise_deg: None,
             filter_class_confusion: None,
+            motor_model: MotorModel::Ideal,
             world: WorldNoise::default(),
             robot: DiffDrive::default(),
             filter: FilterConfig::default(),
