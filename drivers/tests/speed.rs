@@ -247,7 +247,10 @@ fn the_reference_model_lags_the_target_by_its_time_constant() {
         lp.update(EncoderCounts::default());
     }
     let r = lp.reference();
-    assert!((r.left_mps - 0.4 * (1.0 - (-1.0f32).exp())).abs() < 1e-4, "{r:?}");
+    assert!(
+        (r.left_mps - 0.4 * (1.0 - (-1.0f32).exp())).abs() < 1e-4,
+        "{r:?}"
+    );
     assert_eq!(r.right_mps, 0.0);
     // The PI pushes on the reference's error only, so a wheel that keeps
     // up with the reference gets exactly the feed-forward.

@@ -9,6 +9,7 @@ use host_sim::link::LinkFaultsError;
 use host_sim::mcap_export::McapExportError;
 use host_sim::output::OutputError;
 use host_sim::pick::PickError;
+use host_sim::plots::PlotError;
 use host_sim::sim::SimError;
 use std::fmt;
 use std::path::PathBuf;
@@ -48,6 +49,10 @@ pub enum CliError {
     Bench(BenchError),
     /// `host-sim pick` failed.
     Pick(PickError),
+    /// `host-sim wheel-step`'s figure could not be written.
+    Plot(PlotError),
+    /// `host-sim wheel-step`: a response did not settle, or a bad value.
+    WheelStep(&'static str),
     /// `--mcap FILE` could not be written.
     Mcap {
         /// The file.
@@ -79,6 +84,8 @@ impl fmt::Display for CliError {
             CliError::Eval(e) => write!(f, "{e}"),
             CliError::Bench(e) => write!(f, "{e}"),
             CliError::Pick(e) => write!(f, "{e}"),
+            CliError::Plot(e) => write!(f, "{e}"),
+            CliError::WheelStep(why) => write!(f, "wheel-step: {why}"),
             CliError::Mcap { file, source } => {
                 write!(f, "cannot write {}: {source}", file.display())
             }
@@ -106,4 +113,5 @@ wrap!(
     Eval(EvalError),
     Bench(BenchError),
     Pick(PickError),
+    Plot(PlotError),
 );

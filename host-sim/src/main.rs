@@ -1,7 +1,7 @@
 //! `host-sim`: run the localization firmware against a simulated world.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use host_sim::config::{self, Correspondence, Mode, Obs, SimConfig};
+use host_sim::config::{self, Correspondence, Mode, MotorModel, Obs, SimConfig};
 use host_sim::output::{self, Summary};
 use host_sim::sim;
 use std::io::IsTerminal;
@@ -54,6 +54,13 @@ enum Command {
     ///
     /// Example: host-sim pick --seed 3 --open
     Pick(host_sim::pick::PickArgs),
+    /// Step responses of one wheel of robot.toml's robot under its
+    /// wheel-speed loop (the board's PI on the simulated motor: lag, dead
+    /// band, saturation), without and with a load step: prints the settling
+    /// numbers and writes the figure.
+    ///
+    /// Example: host-sim wheel-step --out docs/figures/wheel_step_response.png
+    WheelStep(WheelStepArgs),
     /// Replay a recorded run (its dataset.jsonl) through the filter, without
     /// the world, and check the trace it writes against the original.
     ///
@@ -68,6 +75,39 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+}
+
+/// `host-sim wheel-step`'s flags.
+#[derive(Args, Debug)]
+struct WheelStepArgs {
+    /// The figure to write.
+    #[arg(
+        long,
+        value_name = "PNG",
+        default_value = "docs/figures/wheel_step_response.png"
+    )]
+    out: PathBuf,
+    /// The set-point step, m/s.
+    #[arg(long, value_name = "MPS", default_value_t = 0.3)]
+    speed: f64,
+    /// The load: the speed it costs the motor at its duty, m/s.
+    #[arg(long, value_name = "MPS", default_value_t = 0.15)]
+    load: f64,
+    /// When the load is applied, s.
+    #[arg(long, value_name = "S", default_value_t = 0.6)]
+    load_at: f64,
+    /// Simulated time, s.
+    #[arg(long, value_name = "S", default_value_t = 1.5)]
+    duration: f64,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum MotorModelArg {
+    /// Wheels turn at their set-points (the default; every trace as before).
+    Ideal,
+    /// robot.toml's motor (lag, dead band, saturation) under the board's
+    /// wheel-speed PI, and robot.toml's geometry.
+    Lag,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -199,6 +239,10 @@ struct Common {
     /// Teleport the true robot to a random pose before this step.
     #[arg(long, value_name = "STEP")]
     kidnap_at: Option<u32>,
+    /// How the wheels follow the set-points: ideal, or robot.toml's motor
+    /// and wheel-speed loop (lag: also robot.toml's geometry) [default: ideal].
+    #[arg(long, value_enum)]
+    motor_model: Option<MotorModelArg>,
     /// Faults on the link, e.g. "drop=0.02,flip=0.001,dup=0.01": per frame
     /// a byte dropped, per byte a bit flipped, per frame sent twice.
     #[arg(long, value_name = "SPEC")]
@@ -236,6 +280,16 @@ impl Common {
                 ObsArg::One => Obs::One,
                 ObsArg::All => Obs::All,
             };
+        }
+        match self.motor_model {
+            Some(MotorModelArg::Ideal) => c.motor_model = MotorModel::Ideal,
+            Some(MotorModelArg::Lag) => {
+                // The simulated robot is the flashed one: robot.toml's
+                // geometry with its motor and loop.
+                c.motor_model = MotorModel::Lag;
+                c.robot = host_sim::robot_file::RobotFile::builtin().diff_drive();
+            }
+            None => {}
         }
         if let Some(k) = self.correspondence {
             c.correspondence = match k {
@@ -331,6 +385,74 @@ fn run(mode: &RunMode) -> Result<String, CliError> {
     Ok(line)
 }
 
+fn wheel_step(args: &WheelStepArgs) -> Result<String, CliError> {
+    use host_sim::world::motor::{step_response, StepSpec};
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    if !(ok(args.speed) && args.speed <= 10.0) {
+        return Err(CliError::WheelStep("--speed must be in (0, 10] m/s"));
+    }
+    if !(args.load.is_finite() && args.load >= 0.0) {
+        return Err(CliError::WheelStep("--load must be 0 or more m/s"));
+    }
+    if !(ok(args.duration) && args.duration <= 60.0 && args.load_at.is_finite()) {
+        return Err(CliError::WheelStep("--duration must be in (0, 60] s"));
+    }
+    if !(args.load_at > 0.0 && args.load_at < args.duration) {
+        return Err(CliError::WheelStep(
+            "--load-at must be inside (0, --duration)",
+        ));
+    }
+    let robot = host_sim::robot_file::RobotFile::builtin();
+    let free = StepSpec {
+        target_mps: args.speed,
+        duration_s: args.duration,
+        load_at_s: None,
+        load_mps: args.load,
+        ..StepSpec::default()
+    };
+    let loaded = StepSpec {
+        load_at_s: Some(args.load_at),
+        ..free
+    };
+    let (rf, rl) = (step_response(&robot, &free), step_response(&robot, &loaded));
+    let s0 = rf
+        .settling(0.0, 0.02)
+        .ok_or(CliError::WheelStep("the step does not settle within ±2 %"))?;
+    let s1 = rl.settling(args.load_at, 0.02).ok_or(CliError::WheelStep(
+        "the load step is not rejected within ±2 %",
+    ))?;
+    let sc = &robot.speed_control;
+    let info = vec![
+        format!("robot.toml: kp {} ki {}", sc.kp, sc.ki),
+        format!("ff {} + {}·v, {} Hz", sc.ff_offset, sc.ff_slope, sc.rate_hz),
+        format!(
+            "motor τ {} s, dead band {}",
+            robot.motor.time_constant_s, robot.motor.deadband_duty
+        ),
+        format!("step: ±2 % in {:.0} ms", 1e3 * s0.settle_s),
+        format!("overshoot {:.1} mm/s", 1e3 * s0.overshoot_mps),
+        format!("load {} m/s at {} s:", args.load, args.load_at),
+        format!("  dip {:.0} mm/s", 1e3 * s1.dip_mps),
+        format!("  ±2 % in {:.0} ms", 1e3 * s1.settle_s),
+        format!("steady error {:.2} mm/s", 1e3 * s1.steady_error_mps),
+    ];
+    host_sim::plots::write_step_figure(&args.out, &rf, &rl, &info)?;
+    Ok(format!(
+        "step {} m/s: within ±2 % after {:.0} ms, overshoot {:.1} mm/s, steady-state error {:.2} mm/s; \
+         load {} m/s at {} s: dip {:.0} mm/s, back within ±2 % after {:.0} ms, steady-state error {:.2} mm/s; wrote {}",
+        args.speed,
+        1e3 * s0.settle_s,
+        1e3 * s0.overshoot_mps,
+        1e3 * s0.steady_error_mps,
+        args.load,
+        args.load_at,
+        1e3 * s1.dip_mps,
+        1e3 * s1.settle_s,
+        1e3 * s1.steady_error_mps,
+        args.out.display()
+    ))
+}
+
 fn replay(
     run: &std::path::Path,
     fw: &FirmwareArgs,
@@ -418,6 +540,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => host_sim::bench::bench_main(args).map_err(CliError::from),
         Command::Readme(args) => host_sim::eval::readme::readme_main(args).map_err(CliError::from),
         Command::Replay { run, firmware, out } => replay(run, firmware, out.as_ref()),
+        Command::WheelStep(args) => wheel_step(args),
         Command::Pick(args) => host_sim::pick::pick_main(args).map_err(CliError::from),
     };
     match result {

@@ -54,6 +54,9 @@ mod data;
 mod figures;
 mod stroke;
 mod style;
+mod wheel_step;
+
+pub use wheel_step::write_step_figure;
 
 /// Width and height of every figure, pixels.
 pub const FIGURE_SIZE_PX: (u32, u32) = (1000, 800);

@@ -443,6 +443,9 @@ mod tests {
             ticks[1] += d[1] / f64::from(mpt);
         }
         let v = w.speeds();
-        assert!((v[0] - 0.3).abs() < 0.01 && (v[1] + 0.2).abs() < 0.01, "{v:?}");
+        assert!(
+            (v[0] - 0.3).abs() < 0.01 && (v[1] + 0.2).abs() < 0.01,
+            "{v:?}"
+        );
     }
 }
