@@ -27,6 +27,12 @@
 //! on both edges of both channels: 8192 ticks per revolution, 3 m/s) makes
 //! 130,000 ticks/s and needs at least 4 Hz. [`min_read_rate_hz`] computes it.
 //!
+//! # The input filter
+//!
+//! The timer's digital input filter keeps motor noise out of the count;
+//! [`filter::IcFilter`] has the STM32 codes and chooses the strongest one
+//! that still passes every real edge at the wheel's top speed.
+//!
 //! A counter wider than 16 bits (TIM2 and TIM5 of an STM32F4 are 32-bit) is
 //! used through its low 16 bits: they wrap modulo 65536 like a 16-bit one.
 //!
@@ -51,6 +57,8 @@
 //! let c = enc.read_counts().unwrap();
 //! assert_eq!((c.left, c.right), (10, 20));
 //! ```
+
+pub mod filter;
 
 use core::convert::Infallible;
 use firmware::hal::{EncoderCounts, ErrorType, WheelEncoders};

@@ -19,6 +19,8 @@
 //!   ([`firmware::hal::Motors`]).
 //! - [`speed`]: closed-loop wheel speeds, a PI controller per wheel on the
 //!   encoder rate, run at a fixed rate ([`speed::SpeedLoop`]).
+//! - [`safety`]: when to stop the motors and feed the watchdog
+//!   ([`safety::Supervisor`]).
 //! - [`sensor`]: the bearing camera's binary frame, a resynchronising
 //!   streaming parser, and the camera on a UART or on I2C
 //!   ([`firmware::hal::BearingSensor`]).
@@ -50,5 +52,6 @@
 
 pub mod encoder;
 pub mod motor;
+pub mod safety;
 pub mod sensor;
 pub mod speed;
