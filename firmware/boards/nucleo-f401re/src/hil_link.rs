@@ -9,27 +9,41 @@
 //! the node, and the real encoders' counts and camera parser's counters
 //! (turn a wheel by hand, hold a landmark in front of the camera: a bench
 //! check of the wiring while the host drives the filter).
+//!
+//! The wheel-speed loop runs in TIM5's interrupt with stop targets (the
+//! encoders are read there). The watchdog is fed by every turn of the main
+//! loop (a HIL step is the host's to send, so an idle host is not a hang);
+//! a host link silent for longer than `link_silence_ms` is logged and keeps
+//! the motors stopped.
 
-use crate::board::{Board, CameraReader, HIL_RX};
+use crate::board::{Board, HIL_RX};
 use crate::robot;
 use crate::tick;
+use crate::wheels::{self, SharedEncoders};
 use firmware::hal::WheelEncoders as _;
 use firmware::hil::HilNode;
-use robot_drivers::sensor::uart::UartCamera;
+use robot_drivers::safety::Supervisor;
+use stm32f4xx_hal::prelude::*;
 
 type Node = HilNode<{ robot::PARTICLES }, { robot::LANDMARKS_CAP }, { robot::PLAN_CAP }>;
 
 /// Runs the node forever.
 pub fn run(board: Board) -> ! {
     let Board {
-        mut encoders,
+        encoders,
         mut motors,
-        camera,
+        #[cfg_attr(feature = "camera-i2c", allow(unused_mut))]
+        mut camera,
         mut hil_tx,
         mut led,
+        mut watchdog,
     } = board;
-    let mut camera: UartCamera<CameraReader> = UartCamera::new(camera);
     let _ = motors.stop();
+    match robot::speed_loop() {
+        Ok(speed) => wheels::start(encoders, motors, speed),
+        Err(e) => crate::halt(defmt::intern!("speed loop"), e),
+    }
+    let mut encoders = SharedEncoders;
     // In a static: the node is ~25 KiB.
     let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
         crate::halt(defmt::intern!("HIL node"), "taken twice")
@@ -45,7 +59,12 @@ pub fn run(board: Board) -> ! {
     let mut last_report = tick::now();
     let mut last_frames = 0;
     let mut slowest_us = 0u32;
+    watchdog.start(robot::WATCHDOG_MS.millis());
+    let mut supervisor = Supervisor::new(robot::SAFETY, tick::now_ms());
+    let mut seen_frames = 0;
+    let mut silent = false;
     loop {
+        watchdog.feed();
         let n = HIL_RX.pop_into(&mut buf);
         if n > 0 {
             let t0 = tick::cycles();
@@ -58,14 +77,36 @@ pub fn run(board: Board) -> ! {
             tick::sleep_unless(|| !HIL_RX.is_empty());
         }
         // Keep the camera's ring drained (its frames only feed the counters).
+        #[cfg(not(feature = "camera-i2c"))]
         if camera.poll().is_err() {
             defmt::warn!("camera: receive error (bytes lost or line error)");
         }
+        let frames = node.stats().frames_ok;
+        if frames != seen_frames {
+            seen_frames = frames;
+            supervisor.link_frame(tick::now_ms());
+        }
+        let now_silent = supervisor.silence(tick::now_ms())
+            == Some(robot_drivers::safety::StopReason::LinkSilent);
+        if now_silent && !silent {
+            wheels::stop();
+            defmt::warn!(
+                "hil: link silent for over {} ms; motors stopped",
+                robot::SAFETY.link_silence_ms
+            );
+        }
+        silent = now_silent;
         let now = tick::now();
         if now.wrapping_sub(last_report) >= tick::CONTROL_HZ {
             last_report = now;
             led.toggle();
             let Ok(c) = encoders.read_counts();
+            #[cfg(feature = "camera-i2c")]
+            {
+                // Read the I2C camera once a second (its counters).
+                let mut out = firmware::hal::Detections::new();
+                let _ = firmware::hal::BearingSensor::read_detections(&mut camera, &mut out);
+            }
             defmt::info!(
                 "bench: encoders left={} right={} | camera {}",
                 c.left,

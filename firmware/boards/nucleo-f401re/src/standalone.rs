@@ -5,16 +5,26 @@
 //! position and heading σ, N_eff, the detections used, the wheel
 //! set-points and the step's duration. Camera errors other than "no new
 //! frame" are logged at warn with the parser's counters (the core itself
-//! warns on every sensor error). A failed step stops the motors.
+//! warns on every sensor error).
+//!
+//! The wheels run closed loop: the step's set-points are the targets of
+//! the 100 Hz wheel-speed loop in TIM5's interrupt ([`crate::wheels`]).
+//! Safety ([`robot_drivers::safety::Supervisor`], limits from
+//! `robot.toml`): the independent watchdog is fed only after a step that
+//! completed; a failed step stops the motors; a camera silent for longer
+//! than `camera_silence_ms` holds them stopped (the filter keeps running)
+//! until frames return.
 
-use crate::board::{Board, CameraReader};
+use crate::board::Board;
 use crate::mission;
 use crate::robot;
 use crate::tick;
+use crate::wheels::{self, SharedEncoders, SharedMotors};
 use firmware::app::App;
 use firmware::driver::{Plan, Progress};
 use firmware::hal::ErrorKind;
-use robot_drivers::sensor::uart::UartCamera;
+use robot_drivers::safety::Supervisor;
+use stm32f4xx_hal::prelude::*;
 
 type MissionApp = App<{ robot::PARTICLES }, { robot::LANDMARKS_CAP }, { robot::PLAN_CAP }>;
 
@@ -27,6 +37,8 @@ enum MissionError {
     Config(firmware::app::ConfigError),
     /// The plan was refused.
     Plan(firmware::driver::DriverError),
+    /// robot.toml's wheel-speed loop was refused.
+    SpeedLoop(robot_drivers::speed::SpeedConfigError),
 }
 
 /// The app in a static (it is ~22 KiB: in `.bss`, counted by the linker,
@@ -49,21 +61,32 @@ fn setup() -> Result<&'static mut MissionApp, MissionError> {
 /// Runs the mission forever.
 pub fn run(board: Board) -> ! {
     let Board {
-        mut encoders,
+        encoders,
         mut motors,
-        camera,
+        mut camera,
         mut led,
+        mut watchdog,
         ..
     } = board;
-    let _ = motors.stop();
+    let speed = match robot::speed_loop() {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = motors.stop();
+            crate::halt(defmt::intern!("speed loop"), MissionError::SpeedLoop(e))
+        }
+    };
+    wheels::start(encoders, motors, speed);
+    let (mut encoders, mut motors) = (SharedEncoders, SharedMotors { hold: false });
     let app = match setup() {
         Ok(app) => app,
         Err(e) => {
-            let _ = motors.stop();
+            wheels::stop();
             crate::halt(defmt::intern!("mission setup failed"), e)
         }
     };
-    let mut camera: UartCamera<CameraReader> = UartCamera::new(camera);
+    watchdog.start(robot::WATCHDOG_MS.millis());
+    let mut supervisor = Supervisor::new(robot::SAFETY, tick::now_ms());
+    let mut stopped = None;
     defmt::info!(
         "standalone: {} particles (capacity {}), {} landmarks, {} waypoints, {} Hz",
         mission::ACTIVE_PARTICLES,
@@ -84,14 +107,33 @@ pub fn run(board: Board) -> ! {
         }
         let dt = periods as f32 * tick::PERIOD_S;
         let t0 = tick::cycles();
+        motors.hold = supervisor.silence(tick::now_ms()).is_some();
         let result = app.step(dt, &mut encoders, &mut camera, &mut motors);
         let us = tick::cycles().wrapping_sub(t0) / tick::CYCLES_PER_US;
+        let now_ms = tick::now_ms();
+        if matches!(&result, Ok(o) if o.sensor_error.is_none()) {
+            supervisor.camera_frame(now_ms);
+        }
+        let verdict = supervisor.step_done(now_ms, result.is_ok());
+        if let Some(why) = verdict.stop {
+            motors.stop();
+            if stopped != Some(why) {
+                defmt::warn!("motors stopped: {}", why);
+            }
+        } else if stopped.is_some() {
+            defmt::info!("motors released");
+        }
+        stopped = verdict.stop;
+        if verdict.feed_watchdog {
+            watchdog.feed();
+        }
         led.toggle();
         match result {
             Ok(o) => {
                 let e = &o.estimate;
+                let (meas, duty) = wheels::status().unwrap_or_default();
                 defmt::info!(
-                    "step {}: x={} y={} th={} sxy={} sth={} n_eff={} used={} wheels=({}, {}) {}us",
+                    "step {}: x={} y={} th={} sxy={} sth={} n_eff={} used={} wheels=({}, {}) meas=({}, {}) duty=({}, {}) {}us",
                     o.step,
                     e.pose.x,
                     e.pose.y,
@@ -102,6 +144,10 @@ pub fn run(board: Board) -> ! {
                     o.update.used,
                     o.wheels.left_mps,
                     o.wheels.right_mps,
+                    meas.left_mps,
+                    meas.right_mps,
+                    duty.left,
+                    duty.right,
                     us
                 );
                 if let Some(kind) = o.sensor_error {
@@ -116,7 +162,6 @@ pub fn run(board: Board) -> ! {
             }
             Err(e) => {
                 defmt::warn!("step failed: {}; motors stopped", e);
-                let _ = motors.stop();
             }
         }
     }

@@ -1,5 +1,8 @@
-//! The control clock: TIM5 interrupts at [`CONTROL_HZ`] and counts
-//! periods; the main loop sleeps until the count moves.
+//! The control clock: TIM5 interrupts at the wheel-speed loop's rate
+//! (`robot.rs`'s `SPEED_LOOP_HZ`, 100 Hz), runs one period of the loop
+//! ([`crate::wheels::on_tick`]) and every `SPEED_LOOP_HZ / CONTROL_HZ`-th
+//! time counts a control period; the main loop sleeps until the count
+//! moves.
 //!
 //! The count, not the wall clock, is the step's `dt`: a step that takes
 //! longer than a period (1000 particles and many detections can) makes the
@@ -29,10 +32,20 @@ static TICKS: AtomicU32 = AtomicU32::new(0);
 /// TIM5, once started (its interrupt clears the update flag).
 static TIMER: Mutex<RefCell<Option<CounterHz<pac::TIM5>>>> = Mutex::new(RefCell::new(None));
 
-/// Starts TIM5 at [`CONTROL_HZ`] with its update interrupt.
+/// Speed-loop periods per control period.
+const LOOP_PER_CONTROL: u32 = crate::robot::SPEED_LOOP_HZ / CONTROL_HZ;
+/// Speed-loop periods since the last control period (the interrupt's own).
+static SUB: AtomicU32 = AtomicU32::new(0);
+
+/// Milliseconds since start at the control resolution (wraps).
+pub fn now_ms() -> u32 {
+    now().wrapping_mul(1000 / CONTROL_HZ)
+}
+
+/// Starts TIM5 at the speed loop's rate with its update interrupt.
 pub fn start(tim5: pac::TIM5, rcc: &mut Rcc) -> Result<(), stm32f4xx_hal::timer::Error> {
     let mut timer = tim5.counter_hz(rcc);
-    timer.start(CONTROL_HZ.Hz())?;
+    timer.start(crate::robot::SPEED_LOOP_HZ.Hz())?;
     timer.listen(Event::Update);
     critical_section::with(|cs| TIMER.borrow(cs).replace(Some(timer)));
     crate::board::unmask(pac::Interrupt::TIM5);
@@ -81,5 +94,13 @@ fn TIM5() {
             timer.clear_flags(Flag::Update);
         }
     });
-    TICKS.fetch_add(1, Ordering::Release);
+    crate::wheels::on_tick();
+    // Only this interrupt touches SUB.
+    let sub = SUB.load(Ordering::Relaxed) + 1;
+    if sub >= LOOP_PER_CONTROL {
+        SUB.store(0, Ordering::Relaxed);
+        TICKS.fetch_add(1, Ordering::Release);
+    } else {
+        SUB.store(sub, Ordering::Relaxed);
+    }
 }
