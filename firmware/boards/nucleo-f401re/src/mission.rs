@@ -3,7 +3,8 @@
 //! with the HIL build, are in [`crate::robot`]; a HIL build receives all of
 //! this from the host instead.)
 //!
-//! - [`ROBOT`]: the geometry (the core's `DiffDrive`).
+//! - [`ROBOT`]: the geometry (the core's `DiffDrive`, from `robot.toml`
+//!   through [`crate::robot::ROBOT`]).
 //! - [`BOUNDS`], [`LANDMARKS`], [`WAYPOINTS`], [`START`], [`config`]: what
 //!   the standalone build localises against and drives.
 //!
@@ -19,21 +20,15 @@ use firmware::model::{DiffDrive, Pose};
 /// Particles in use (of [`crate::robot::PARTICLES`]).
 pub const ACTIVE_PARTICLES: u32 = 1000;
 
-/// A small two-wheeled robot: 70 mm wheels, 160 mm track, 48-line encoders
+/// The robot of `robot.toml`: 70 mm wheels, 160 mm track, 48-line encoders
 /// on 30:1 gearmotors counted on every edge (48 · 30 = 1440 ticks per wheel
 /// revolution), 0.5 m/s.
 ///
 /// With a rim speed of at most 0.6 m/s the encoders make
 /// 0.6 / (2π · 0.035) · 1440 ≈ 3,930 ticks/s: the 16-bit counters must be
 /// read at least every 8.3 s (`robot_drivers::encoder::min_read_rate_hz`),
-/// the 10 Hz loop reads them 83 times as often.
-pub const ROBOT: DiffDrive = DiffDrive {
-    wheel_radius_m: 0.035,
-    wheel_base_m: 0.16,
-    ticks_per_rev: 1440,
-    max_speed_mps: 0.5,
-    max_turn_rate_rps: 3.0,
-};
+/// the 100 Hz wheel-speed loop reads them 830 times as often.
+pub const ROBOT: DiffDrive = crate::robot::ROBOT;
 
 /// The arena, metres.
 pub const BOUNDS: Bounds = Bounds {
