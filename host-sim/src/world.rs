@@ -180,7 +180,7 @@ impl World {
     ///
     /// With `--motor-model lag` the set-points are the wheel-speed loop's
     /// targets instead, and the wheels move as the motor model under that
-    /// loop does (see [`Self::apply_lag`]).
+    /// loop does (see [`motor`]).
     pub fn apply(&mut self, wheels: WheelSpeeds, dt_s: f32) {
         if self.lag.is_some() {
             return self.apply_lag(wheels, dt_s);

@@ -76,20 +76,20 @@ fn draw(
         RGBAColor(0, 150, 60, 0.15).filled(),
     )))?;
     let set: Vec<(f64, f64)> = vec![(0.0, target), (end, target)];
-    stroke(&mut speed, &set, MUTED.to_rgba(), 1, true)?;
+    stroke(&speed, &set, MUTED.to_rgba(), 1, true)?;
     for (r, color) in [(free, FREE), (loaded, LOADED)] {
         let pts: Vec<(f64, f64)> = r.samples.iter().map(|s| (s.t_s, s.speed_mps)).collect();
-        stroke(&mut speed, &pts, color.to_rgba(), 2, false)?;
+        stroke(&speed, &pts, color.to_rgba(), 2, false)?;
     }
     let measured: Vec<(f64, f64)> = loaded
         .samples
         .iter()
         .map(|s| (s.t_s, s.measured_mps))
         .collect();
-    stroke(&mut speed, &measured, LOADED.mix(0.45), 1, false)?;
+    stroke(&speed, &measured, LOADED.mix(0.45), 1, false)?;
     if let Some(at) = loaded.spec.load_at_s {
         stroke(
-            &mut speed,
+            &speed,
             &[(at, 0.0), (at, 1.15 * vmax)],
             WAYPOINT.to_rgba(),
             1,
@@ -98,10 +98,10 @@ fn draw(
     }
     let d_range = -0.05..1.05;
     let fd = axis_fmt(&d_range);
-    let mut duty = time_chart(&bottom, t, d_range, "duty", &fd, true)?;
+    let duty = time_chart(&bottom, t, d_range, "duty", &fd, true)?;
     for (r, color) in [(free, FREE), (loaded, LOADED)] {
         let pts: Vec<(f64, f64)> = r.samples.iter().map(|s| (s.t_s, s.duty)).collect();
-        stroke(&mut duty, &pts, color.to_rgba(), 2, false)?;
+        stroke(&duty, &pts, color.to_rgba(), 2, false)?;
     }
     let entries = [
         entry(Glyph::Dashed(MUTED, 1), "set-point"),
