@@ -10,6 +10,7 @@ mod robot_gen;
 
 use host_sim::config::{MotorModel, SimConfig};
 use host_sim::output::trace_csv;
+use host_sim::qemu;
 use host_sim::robot_file::{RobotFile, ROBOT_TOML};
 use host_sim::sim::{self, RunOptions, Target};
 use std::collections::HashMap;
@@ -166,6 +167,21 @@ fn lag_runs_the_same_bits_in_process_and_over_the_link() {
         ..cfg
     };
     assert_ne!(direct, trace(&ideal, Target::Direct));
+}
+
+/// In QEMU the Cortex-M4F firmware steers the same lagging, PI-driven
+/// wheels (the loop runs in the world, on x86, as the board's motor
+/// subsystem): the same bits as in process.
+#[test]
+fn lag_runs_the_same_bits_in_qemu() {
+    let Some(dir) = tests::qemu_release_dir("lag in QEMU") else {
+        return;
+    };
+    let cfg = lag_config();
+    assert_eq!(
+        trace(&cfg, Target::Qemu(Some(dir.join(qemu::BOARD_BIN)))),
+        trace(&cfg, Target::Sil)
+    );
 }
 
 #[test]
