@@ -84,10 +84,20 @@ pub fn speed_loop() -> Result<SpeedLoop, SpeedConfigError> {
     })
 }
 
-/// The silence limits, from `robot.toml`'s `[safety]`.
+/// The silence limits of the standalone build, from `robot.toml`'s
+/// `[safety]`: the camera's (there is no host link to watch).
+#[cfg(not(feature = "hil-link"))]
+pub const SAFETY: SafetyConfig = SafetyConfig {
+    link_silence_ms: 0,
+    camera_silence_ms: SAFETY_CAMERA_SILENCE_MS,
+};
+
+/// The silence limits of the HIL build, from `robot.toml`'s `[safety]`:
+/// the host link's (the camera only feeds the bench counters there).
+#[cfg(feature = "hil-link")]
 pub const SAFETY: SafetyConfig = SafetyConfig {
     link_silence_ms: SAFETY_LINK_SILENCE_MS,
-    camera_silence_ms: SAFETY_CAMERA_SILENCE_MS,
+    camera_silence_ms: 0,
 };
 
 /// The independent watchdog's timeout, ms.
