@@ -106,7 +106,8 @@ fn draw(
     let entries = [
         entry(Glyph::Dashed(MUTED, 1), "set-point"),
         entry(Glyph::Swatch(RGBAColor(0, 150, 60, 0.15)), "±2 % band"),
-        entry(Glyph::Line(FREE, 2), "no load"),
+        entry(Glyph::Line(FREE, 2), "no load (under red"),
+        entry(Glyph::Line(WHITE, 1), "  until the load)"),
         entry(Glyph::Line(LOADED, 2), "load step"),
         entry(Glyph::Line(RGBColor(240, 160, 160), 1), "measured (load)"),
         entry(Glyph::Dashed(WAYPOINT, 1), "load applied"),
