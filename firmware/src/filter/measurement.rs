@@ -14,6 +14,7 @@ use super::camera::CameraPass;
 use super::config::FilterConfig;
 use super::lanes::{self, lane_sum, max_of, sweep_len, BLOCK, LANES};
 use super::moments::{block_moments, Moments};
+use super::prune::{BlockBound, Levels};
 use super::{ParticleFilter, UpdateReport};
 use crate::geometry::{wrap, FieldOfView};
 use crate::hal::{Detection, MAX_DETECTIONS};
@@ -167,6 +168,8 @@ pub(super) struct Pass {
     pub(super) behind_floors: bool,
     /// The camera terms, when every detection is class-only.
     pub(super) camera: Option<CameraPass>,
+    /// How class detections prune landmarks per block (`filter::prune`).
+    pub(super) prune: Levels,
 }
 
 impl Pass {
@@ -183,7 +186,13 @@ impl Pass {
             Lik::Robust(f) => f,
             Lik::Gaussian => f32::NEG_INFINITY,
         };
+        let other_class_ll = if c > 0.0 {
+            math::ln(0.5 * c / (1.0 - c))
+        } else {
+            f32::NEG_INFINITY
+        };
         Pass {
+            prune: Levels::new(inv2var, floor, other_class_ll, config.fov_half_rad),
             inv2var,
             floor,
             behind_floors: floor > f32::NEG_INFINITY && inv2var >= -floor,
@@ -202,11 +211,7 @@ impl Pass {
             } else {
                 None
             },
-            other_class_ll: if c > 0.0 {
-                math::ln(0.5 * c / (1.0 - c))
-            } else {
-                f32::NEG_INFINITY
-            },
+            other_class_ll,
             dets,
         }
     }
@@ -277,6 +282,8 @@ pub(super) fn block_log_likelihoods<const L: usize>(
         1.0
     };
     let dets = &pass.dets;
+    // Built at the block's first class detection (`None`: exhaustive).
+    let mut bound: Option<Option<BlockBound<L>>> = None;
     let mut i = 0;
     while i < dets.len() {
         let (cz, sz, target) = dets[i];
@@ -316,7 +323,18 @@ pub(super) fn block_log_likelihoods<const L: usize>(
             }
             Target::Class(class) => {
                 best.fill(f32::NEG_INFINITY);
-                for lm in map.iter() {
+                let bound =
+                    bound.get_or_insert_with(|| BlockBound::new(xs, ys, ts, &pass.prune, map));
+                let m = bound.as_ref().map(|b| b.direction(cz, sz));
+                for (j, lm) in map.iter().enumerate() {
+                    // Skips only landmarks whose term is ≤ floor (or -inf)
+                    // for every particle of the block: `filter::prune`'s
+                    // invariant, which a change to this term must keep.
+                    if let (Some(b), Some(m)) = (bound.as_ref(), m) {
+                        if !b.keeps(j, m, lm.class == class) {
+                            continue;
+                        }
+                    }
                     let class_ll = if lm.class == class {
                         0.0
                     } else if pass.other_class_ll > f32::NEG_INFINITY {

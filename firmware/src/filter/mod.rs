@@ -69,6 +69,7 @@ mod config;
 mod lanes;
 mod measurement;
 mod moments;
+mod prune;
 mod resample;
 mod tempering;
 

@@ -1,0 +1,460 @@
+//! Pruning of the colour-only association: per block of particles, the
+//! landmarks that cannot change a class detection's term are skipped, and
+//! the result is the same, bit for bit, as the exhaustive pass.
+//!
+//! A detection with a class and no id scores, per particle `k`,
+//! `max(b_k, floor)` with `b_k` the best `class_ll − inv2var · g` over the
+//! landmarks in view (`worst = −2 · inv2var` when none is). The invariant
+//! the pruning relies on — **a landmark whose term is ≤ `floor` for every
+//! particle of the block (or that no particle of the block sees) changes
+//! nothing** — holds because:
+//!
+//! - a term of `-inf` (not in view) never wins a `max`;
+//! - a finite term `≤ floor` either loses to a better one, or the best is
+//!   `≤ floor` anyway and `max(·, floor)` gives `floor` — also when, without
+//!   it, no landmark is left in view, *provided* `worst ≤ floor`
+//!   ([`Levels::new`] turns the bound off otherwise).
+//!
+//! A change to the class term must keep that invariant (or change the
+//! bound with it): the bound is "the term of landmark `j` is `≤ floor` for
+//! every particle of the block", derived from a lower bound on the
+//! innovation angle.
+//!
+//! The bound ([`BlockBound`]): the block's positions lie in a disk (centre
+//! `c`, radius `ρ`, from their bounding box), its headings in `tc ± ht`.
+//! For a landmark at distance `D > ρ` from `c`, the direction from any
+//! particle to it is within `asin(ρ / D)` of the direction from `c`, and
+//! each particle's measured direction is within `ht` of the centre's, so
+//! the innovation is at least the centre's angle less `T = asin(ρ/D) + ht`
+//! (plus a safety margin, [`MARGIN_RAD`], far above f32 rounding). When
+//! that is past the angle `e_min` at which the term reaches the floor
+//! (`sin² e_min = (class_ll − floor) / inv2var`), the landmark is skipped;
+//! likewise when its direction is past the field of view by `T` for the
+//! whole block. A spread-out block (global start) prunes nothing and the
+//! exhaustive loop runs. The tests hold pruned and exhaustive passes equal
+//! bit for bit on tight, spread and degenerate blocks.
+//!
+//! # Examples
+//!
+//! The bound works on cosines: a landmark is kept for a detection when
+//! the cosine of the angle between the block centre's measured direction
+//! and the landmark's direction is at least its threshold.
+//!
+//! ```text
+//! keep(j) ⇔ m · d̂_j ≥ cos(e_min + asin(ρ/D_j) + ht + margin)
+//! ```
+
+use super::lanes::BLOCK;
+use crate::geometry::wrap;
+use crate::map::Map;
+use crate::math::{self, kernel, PI};
+
+/// Safety margin of the angular bound, radians (0.29°): f32 rounding of
+/// the per-particle terms (positions, the heading's `sin_cos`, the
+/// detection's rotation) moves an innovation angle by well under 1e-3 rad
+/// where the bound can prune (the landmark at least `1e-3 · |coordinates|`
+/// from the block); the term reaches the floor at about 8°.
+pub(super) const MARGIN_RAD: f32 = 5e-3;
+
+/// Largest heading half-spread plus margin a block may have to prune
+/// (π/4): with `asin(ρ/D) ≤ π/4` and `e_min ≤ π/2` the angles stay below
+/// π, where the cosine test is monotonic.
+const MAX_SPREAD_RAD: f32 = core::f32::consts::FRAC_PI_4;
+/// Largest `ρ / D` of a prunable landmark (sin π/4).
+const MAX_RATIO: f32 = core::f32::consts::FRAC_1_SQRT_2;
+
+/// How one class-match level (the detection's own class, or another
+/// class under confusion) is pruned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Level {
+    /// Never pruned by the innovation (the field of view still prunes).
+    Keep,
+    /// Always at or below the floor: `class_ll ≤ floor`.
+    Below,
+    /// Pruned past the angle `e_min`: its `(cos, sin)`.
+    Past(f32, f32),
+}
+
+/// The pruning settings of one likelihood pass, prepared once an update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Levels {
+    /// A landmark of the detection's own class (`class_ll = 0`).
+    pub(super) same: Level,
+    /// A landmark of another class (`class_ll = other_class_ll`).
+    pub(super) other: Level,
+    /// `(cos, sin)` of the field of view's half-angle (`None`: all round).
+    pub(super) fov: Option<(f32, f32)>,
+}
+
+impl Levels {
+    /// No pruning at all (the exhaustive pass; for tests).
+    #[cfg(test)]
+    pub(super) const OFF: Levels = Levels {
+        same: Level::Keep,
+        other: Level::Keep,
+        fov: None,
+    };
+
+    /// The levels for a pass with these settings. The innovation bound is
+    /// on only where the invariant holds: a finite floor at least the
+    /// score of "none in view" (`worst = −2 · inv2var ≤ floor`).
+    pub(super) fn new(inv2var: f32, floor: f32, other_class_ll: f32, fov_half: f32) -> Self {
+        let on =
+            floor.is_finite() && inv2var.is_finite() && inv2var > 0.0 && -2.0 * inv2var <= floor;
+        let level = |class_ll: f32| {
+            if !on || !class_ll.is_finite() {
+                return Level::Keep;
+            }
+            if class_ll <= floor {
+                return Level::Below;
+            }
+            let g_min = (class_ll - floor) / inv2var;
+            if g_min.is_finite() && g_min <= 1.0 {
+                Level::Past(math::sqrt(1.0 - g_min), math::sqrt(g_min))
+            } else {
+                Level::Keep
+            }
+        };
+        Levels {
+            same: level(0.0),
+            other: level(other_class_ll),
+            fov: (fov_half.is_finite() && fov_half >= 0.0 && fov_half < PI)
+                .then(|| (math::cos(fov_half), math::sin(fov_half))),
+        }
+    }
+
+    /// Whether nothing can ever be pruned.
+    fn is_off(&self) -> bool {
+        self.same == Level::Keep && self.other == Level::Keep && self.fov.is_none()
+    }
+}
+
+/// One block's bound: per landmark (in map order) the direction from the
+/// block's centre and the cosine thresholds of the two levels.
+pub(super) struct BlockBound<const L: usize> {
+    /// `(cos, sin)` of the block's centre heading.
+    heading: (f32, f32),
+    /// Unit direction from the block's centre to each landmark.
+    dx: [f32; L],
+    dy: [f32; L],
+    /// Keep-thresholds on `m · d̂` for the own class and another class
+    /// (`-inf`: always kept, `+inf`: never).
+    same: [f32; L],
+    other: [f32; L],
+}
+
+impl<const L: usize> BlockBound<L> {
+    /// The bound of the block `xs`, `ys`, `ts` (`None`: nothing prunable,
+    /// run the exhaustive loop).
+    pub(super) fn new(
+        xs: &[f32],
+        ys: &[f32],
+        ts: &[f32],
+        levels: &Levels,
+        map: &Map<L>,
+    ) -> Option<Self> {
+        if levels.is_off() {
+            return None;
+        }
+        let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
+        if len == 0 {
+            return None;
+        }
+        let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
+        let (mut x0, mut x1, mut y0, mut y1) = (xs[0], xs[0], ys[0], ys[0]);
+        let (mut lo, mut hi) = (0.0f32, 0.0f32);
+        let t0 = ts[0];
+        let mut finite = t0.is_finite();
+        for k in 0..len {
+            let (x, y) = (xs[k], ys[k]);
+            // Headings where `kernel::sin_cos` holds (the filter's are
+            // wrapped), positions in the plane.
+            finite &= x.is_finite() && y.is_finite() && math::abs(ts[k]) <= 2.0 * PI;
+            x0 = if x < x0 { x } else { x0 };
+            x1 = if x > x1 { x } else { x1 };
+            y0 = if y < y0 { y } else { y0 };
+            y1 = if y > y1 { y } else { y1 };
+            let d = ts[k] - t0;
+            let d = if finite { wrap(d) } else { 0.0 };
+            lo = if d < lo { d } else { lo };
+            hi = if d > hi { d } else { hi };
+        }
+        if !finite {
+            return None;
+        }
+        let ht = 0.5 * (hi - lo);
+        let b = ht + MARGIN_RAD;
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let (wx, wy) = (x1 - x0, y1 - y0);
+        // The disk holds the box: its radius rounded up generously.
+        let rho = 0.5 * math::sqrt(wx * wx + wy * wy) * 1.001 + 1e-6;
+        let big = math::abs(x0)
+            .max(math::abs(x1))
+            .max(math::abs(y0))
+            .max(math::abs(y1));
+        let spread_ok = b <= MAX_SPREAD_RAD && rho.is_finite() && big.is_finite();
+        let (sb, cb) = (math::sin(b), math::cos(b));
+        let heading = {
+            let (s, c) = kernel::sin_cos(wrap(t0 + 0.5 * (lo + hi)));
+            (c, s)
+        };
+        let mut out = BlockBound {
+            heading,
+            dx: [0.0; L],
+            dy: [0.0; L],
+            same: [f32::NEG_INFINITY; L],
+            other: [f32::NEG_INFINITY; L],
+        };
+        let mut any = false;
+        for (j, lm) in map.iter().enumerate().take(L) {
+            // A level that is always below the floor needs no geometry.
+            let (mut same, mut other) = (
+                if levels.same == Level::Below {
+                    f32::INFINITY
+                } else {
+                    f32::NEG_INFINITY
+                },
+                if levels.other == Level::Below {
+                    f32::INFINITY
+                } else {
+                    f32::NEG_INFINITY
+                },
+            );
+            if spread_ok {
+                let (dx, dy) = (lm.x - cx, lm.y - cy);
+                let d = math::sqrt(dx * dx + dy * dy);
+                let scale = big.max(math::abs(lm.x)).max(math::abs(lm.y));
+                if d.is_finite() && rho <= MAX_RATIO * d && d - rho >= 1e-3 * scale + 1e-6 {
+                    let (ux, uy) = (dx / d, dy / d);
+                    out.dx[j] = ux;
+                    out.dy[j] = uy;
+                    let sa = rho / d;
+                    let ca = math::sqrt(1.0 - sa * sa);
+                    // T = asin(ρ/D) + ht + margin, in [0, π/2].
+                    let (cos_t, sin_t) = (ca * cb - sa * sb, sa * cb + ca * sb);
+                    let past = |level: Level, keep: f32| match level {
+                        Level::Past(ce, se) => ce * cos_t - se * sin_t,
+                        _ => keep,
+                    };
+                    same = past(levels.same, same);
+                    other = past(levels.other, other);
+                    if let Some((cf, sf)) = levels.fov {
+                        // Out of view for the whole block: the centre's
+                        // direction past half + T (which is below π).
+                        if cf > -cos_t {
+                            let h = heading.0 * ux + heading.1 * uy;
+                            if h < cf * cos_t - sf * sin_t {
+                                same = f32::INFINITY;
+                                other = f32::INFINITY;
+                            }
+                        }
+                    }
+                }
+            }
+            any |= same > f32::NEG_INFINITY || other > f32::NEG_INFINITY;
+            out.same[j] = same;
+            out.other[j] = other;
+        }
+        any.then_some(out)
+    }
+
+    /// The block centre's measured direction for a detection whose bearing
+    /// has the unit vector `(cz, sz)`.
+    #[inline]
+    pub(super) fn direction(&self, cz: f32, sz: f32) -> (f32, f32) {
+        let (c, s) = self.heading;
+        (c * cz - s * sz, s * cz + c * sz)
+    }
+
+    /// Whether landmark `j` (its index in the map) may change the term of
+    /// a detection with the centre direction `m` (from [`Self::direction`]);
+    /// `same`: it has the detection's class.
+    #[inline]
+    pub(super) fn keeps(&self, j: usize, m: (f32, f32), same: bool) -> bool {
+        let Some(&thr) = (if same { &self.same } else { &self.other }).get(j) else {
+            return true;
+        };
+        match (self.dx.get(j), self.dy.get(j)) {
+            (Some(&ux), Some(&uy)) => !(m.0 * ux + m.1 * uy < thr),
+            _ => true,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::config::FilterConfig;
+    use super::super::measurement::{associate, block_log_likelihoods, BlockBuf, Lik, Pass};
+    use super::super::UpdateReport;
+    use super::*;
+    use crate::hal::Detection;
+    use crate::map::{Bounds, Class, Landmark};
+    use crate::model::Pose;
+    use crate::sampling::{gaussian, uniform_in};
+    use rand_core::SeedableRng;
+    use rand_xorshift::XorShiftRng;
+
+    fn random_map(r: &mut XorShiftRng, n: u16) -> Map<64> {
+        let mut map = Map::new(Bounds::square(50.0)).unwrap();
+        for i in 0..n {
+            let class = Class::ALL[(uniform_in(r, 0.0, 2.999) as usize).min(Class::COUNT - 1)];
+            let (x, y) = (uniform_in(r, -50.0, 50.0), uniform_in(r, -50.0, 50.0));
+            map.push(Landmark::new(i, x, y, class)).unwrap();
+        }
+        map
+    }
+
+    /// Class-only detections of what `truth` sees, noisy, with a wrong
+    /// colour and an outlier among them.
+    fn detections(
+        r: &mut XorShiftRng,
+        map: &Map<64>,
+        truth: Pose,
+        half: f32,
+    ) -> std::vec::Vec<Detection> {
+        let mut out: std::vec::Vec<Detection> = map
+            .iter()
+            .filter_map(|l| {
+                let b = truth.bearing_to(l.x, l.y) + gaussian(r, 0.035);
+                (wrap(b).abs() <= half).then(|| Detection::by_class(wrap(b), l.class))
+            })
+            .collect();
+        out.truncate(24);
+        if let Some(d) = out.get_mut(1) {
+            d.class = Class::ALL[(d.class as usize + 1) % Class::COUNT];
+        }
+        out.push(Detection::by_class(
+            uniform_in(r, -half, half),
+            Class::ALL[0],
+        ));
+        out
+    }
+
+    /// A block of `n` particles about `truth` with these spreads.
+    fn block(
+        r: &mut XorShiftRng,
+        truth: Pose,
+        n: usize,
+        sxy: f32,
+        sth: f32,
+    ) -> [std::vec::Vec<f32>; 3] {
+        let xs = (0..n).map(|_| truth.x + gaussian(r, sxy)).collect();
+        let ys = (0..n).map(|_| truth.y + gaussian(r, sxy)).collect();
+        let ts = (0..n)
+            .map(|_| wrap(truth.theta + gaussian(r, sth)))
+            .collect();
+        [xs, ys, ts]
+    }
+
+    #[test]
+    fn pruned_and_exhaustive_passes_give_the_same_bits() {
+        let mut r = XorShiftRng::seed_from_u64(11);
+        let mut pruned_blocks = 0;
+        let mut blocks = 0;
+        for trial in 0..60 {
+            let map = random_map(&mut r, 40);
+            let truth = Pose::new(
+                uniform_in(&mut r, -40.0, 40.0),
+                uniform_in(&mut r, -40.0, 40.0),
+                uniform_in(&mut r, -3.1, 3.1),
+            );
+            let half = [PI, 0.785, 0.52, 2.0][trial % 4];
+            let mut config = FilterConfig::default();
+            config.fov_half_rad = half;
+            config.class_confusion = [0.0, 0.1, 0.3][trial % 3];
+            config.outlier_prob = [0.02, 0.2, 0.001][trial % 3];
+            let dets = detections(&mut r, &map, truth, half);
+            let mut report = UpdateReport::default();
+            let assoc = associate(&dets, &map, &mut report);
+            for lik in [Lik::Robust(config.outlier_floor()), Lik::Gaussian] {
+                let pass = Pass::new(&config, &assoc, lik, map.bounds());
+                let mut plain = Pass::new(&config, &assoc, lik, map.bounds());
+                plain.prune = Levels::OFF;
+                for (sxy, sth) in [
+                    (0.02, 0.005),
+                    (0.2, 0.03),
+                    (1.0, 0.1),
+                    (5.0, 0.5),
+                    (60.0, 3.0),
+                    (0.0, 0.0),
+                ] {
+                    let n = 1 + (uniform_in(&mut r, 0.0, 63.99) as usize);
+                    let [mut xs, mut ys, ts] = block(&mut r, truth, n, sxy, sth);
+                    if trial % 5 == 0 {
+                        // A particle exactly on a landmark.
+                        let lm = map.iter().next().unwrap();
+                        (xs[0], ys[0]) = (lm.x, lm.y);
+                    }
+                    if trial % 7 == 0 {
+                        xs[n - 1] = f32::NAN;
+                    }
+                    let (mut a, mut b) = (BlockBuf::new(), BlockBuf::new());
+                    block_log_likelihoods(&xs, &ys, &ts, &pass, &map, &mut a);
+                    block_log_likelihoods(&xs, &ys, &ts, &plain, &map, &mut b);
+                    for k in 0..n {
+                        assert_eq!(
+                            a.ll[k].to_bits(),
+                            b.ll[k].to_bits(),
+                            "trial {trial}, {lik:?}, spread {sxy}: particle {k}: {} vs {}",
+                            a.ll[k],
+                            b.ll[k]
+                        );
+                    }
+                    blocks += 1;
+                    if let Some(bound) = BlockBound::new(&xs, &ys, &ts, &pass.prune, &map) {
+                        let (cz, sz, _) = pass.dets[0];
+                        let m = bound.direction(cz, sz);
+                        if map
+                            .iter()
+                            .enumerate()
+                            .any(|(j, _)| !bound.keeps(j, m, true))
+                        {
+                            pruned_blocks += 1;
+                        }
+                    }
+                }
+            }
+        }
+        // The bound does prune (tight blocks of the robust pass, and the
+        // narrow views), not just fall back.
+        assert!(
+            pruned_blocks * 4 > blocks,
+            "{pruned_blocks} of {blocks} blocks pruned"
+        );
+    }
+
+    #[test]
+    fn a_tight_block_keeps_only_the_landmarks_near_the_bearing() {
+        // 40 landmarks, a converged block, a detection of landmark 7: most
+        // landmarks are pruned, landmark 7 never.
+        let mut r = XorShiftRng::seed_from_u64(3);
+        let map = random_map(&mut r, 40);
+        let truth = Pose::new(1.0, -2.0, 0.4);
+        let [xs, ys, ts] = block(&mut r, truth, 64, 0.05, 0.01);
+        let config = FilterConfig::default();
+        let floor = config.outlier_floor();
+        let lm = map.iter().nth(7).unwrap();
+        let dets = [Detection::by_class(truth.bearing_to(lm.x, lm.y), lm.class)];
+        let mut report = UpdateReport::default();
+        let pass = Pass::new(
+            &config,
+            &associate(&dets, &map, &mut report),
+            Lik::Robust(floor),
+            map.bounds(),
+        );
+        let bound = BlockBound::new(&xs, &ys, &ts, &pass.prune, &map).unwrap();
+        let (cz, sz, _) = pass.dets[0];
+        let m = bound.direction(cz, sz);
+        assert!(bound.keeps(7, m, true));
+        let kept = (0..40).filter(|&j| bound.keeps(j, m, true)).count();
+        assert!(kept <= 6, "{kept} of 40 kept");
+        // The plain Gaussian all round prunes nothing.
+        let gauss = Pass::new(
+            &config,
+            &associate(&dets, &map, &mut report),
+            Lik::Gaussian,
+            map.bounds(),
+        );
+        assert!(BlockBound::new(&xs, &ys, &ts, &gauss.prune, &map).is_none());
+    }
+}
