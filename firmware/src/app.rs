@@ -314,6 +314,10 @@ pub struct App<const N: usize, const L: usize, const W: usize> {
     /// update left the filter not localised (held through steps without
     /// detections).
     scanning: bool,
+    /// The caller's clock for [`Self::filter_time`] (`None`: not timed).
+    filter_clock: Option<fn() -> u64>,
+    /// Clock units spent in the filter (predict, update, estimate).
+    filter_time: u64,
 }
 
 impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
@@ -354,7 +358,26 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             steps: 0,
             ready: false,
             scanning: false,
+            filter_clock: None,
+            filter_time: 0,
         }
+    }
+
+    /// Times the filter's part of every [`Self::step`] (predict, update,
+    /// estimate; not the sensors, the driver or the motors) with `clock`,
+    /// any monotonic counter (`None`: untimed, the default).
+    pub fn set_filter_clock(&mut self, clock: Option<fn() -> u64>) {
+        self.filter_clock = clock;
+    }
+
+    /// The filter's time summed over the steps since [`Self::set_filter_clock`]
+    /// was given a clock, in its units.
+    pub fn filter_time(&self) -> u64 {
+        self.filter_time
+    }
+
+    fn clock_now(&self) -> u64 {
+        self.filter_clock.map_or(0, |c| c())
     }
 
     /// Whether [`Self::reset`] succeeded since the last change.
@@ -494,8 +517,10 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
         let motion =
             self.odometry
                 .update(&self.config.robot, counts, self.config.filter.integration);
+        let t0 = self.clock_now();
         // Tick differences are integers times finite constants: finite.
         let _ = self.filter.predict(motion, &mut self.rng);
+        let t1 = self.clock_now();
 
         let sensor_error = match sensor.read_detections(&mut self.detections) {
             Ok(()) => None,
@@ -506,6 +531,7 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
                 Some(kind)
             }
         };
+        let t2 = self.clock_now();
         // Cannot fail: the filter was initialised by reset().
         let update = self
             .filter
@@ -519,6 +545,11 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             );
         }
         let estimate = self.filter.estimate();
+        let t3 = self.clock_now();
+        self.filter_time = self
+            .filter_time
+            .wrapping_add(t1.wrapping_sub(t0))
+            .wrapping_add(t3.wrapping_sub(t2));
 
         let confident = estimate.position_sigma() < self.config.confident_position_m
             && estimate.heading_sigma() < self.config.confident_heading_rad;

@@ -14,6 +14,13 @@
 //! the true start and runs [`WARMUP_STEPS`] steps before anything is
 //! measured, so the numbers are those of a converged, tracking filter.
 //!
+//! The sensor reports known ids by default ([`Sensing::KNOWN`]); a
+//! [`Sensing`] makes it a colour camera instead: class-only detections
+//! (`--correspondence class`), each reported as another colour with
+//! probability `class_confusion`, of the landmarks inside a field of view,
+//! with the filter told the same (its `class_confusion` and
+//! `fov_half_rad`).
+//!
 //! One measured step is what [`crate::app::App::step`] does to the
 //! filter: predict by the odometry, update by the detections (which
 //! resamples when the effective sample size runs low), estimate.
@@ -82,6 +89,49 @@ pub fn map() -> BenchMap {
     map
 }
 
+/// What the sensor reports (and the filter is told it reports).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensing {
+    /// Class-only detections (no landmark ids).
+    pub class_only: bool,
+    /// Probability that a detection is reported as another class (drawn
+    /// uniformly among the others).
+    pub class_confusion: f32,
+    /// Half-angle of the field of view, radians (π: all round).
+    pub fov_half_rad: f32,
+}
+
+impl Sensing {
+    /// Known ids, all round: the scenario's original workload.
+    pub const KNOWN: Sensing = Sensing {
+        class_only: false,
+        class_confusion: 0.0,
+        fov_half_rad: PI,
+    };
+
+    /// Colours only, no confusion, all round.
+    pub const CLASS: Sensing = Sensing {
+        class_only: true,
+        class_confusion: 0.0,
+        fov_half_rad: PI,
+    };
+
+    /// Colours only with this confusion, all round.
+    pub const fn class_with_confusion(class_confusion: f32) -> Sensing {
+        Sensing {
+            class_only: true,
+            class_confusion,
+            fov_half_rad: PI,
+        }
+    }
+}
+
+impl Default for Sensing {
+    fn default() -> Self {
+        Sensing::KNOWN
+    }
+}
+
 /// The scripted robot on its circle and its bearing sensor (the bearings
 /// by [`Pose::bearing_to`], the geometry module's [`crate::geometry::bearing`]).
 #[derive(Clone, Debug)]
@@ -89,6 +139,7 @@ pub struct Circuit {
     truth: Pose,
     step: u32,
     detections_per_step: usize,
+    sensing: Sensing,
     rng: XorShiftRng,
     out: Detections,
 }
@@ -97,10 +148,17 @@ impl Circuit {
     /// The robot at [`START`], reporting `detections` landmarks a step (at
     /// most [`LANDMARKS`]).
     pub fn new(detections: usize) -> Circuit {
+        Circuit::with_sensing(detections, Sensing::KNOWN)
+    }
+
+    /// The robot at [`START`], reporting `detections` landmarks a step as
+    /// `sensing` says.
+    pub fn with_sensing(detections: usize, sensing: Sensing) -> Circuit {
         Circuit {
             truth: START,
             step: 0,
             detections_per_step: detections.min(LANDMARKS).min(MAX_DETECTIONS),
+            sensing,
             rng: XorShiftRng::seed_from_u64(SENSOR_SEED),
             out: Detections::new(),
         }
@@ -123,11 +181,28 @@ impl Circuit {
         self.step = self.step.wrapping_add(1);
         self.out.clear();
         let lms = map.landmarks();
-        for k in 0..self.detections_per_step {
+        let s = self.sensing;
+        // The landmarks in turn from `7·step`, those in view, up to D.
+        let mut k = 0;
+        while k < lms.len() && self.out.len() < self.detections_per_step {
             let lm = &lms[(self.step as usize * 7 + k) % lms.len()];
-            let z = self.truth.bearing_to(lm.x, lm.y)
-                + sampling::gaussian(&mut self.rng, BEARING_SIGMA_RAD);
-            let _ = self.out.push(Detection::with_id(wrap(z), lm.class, lm.id));
+            k += 1;
+            let b = self.truth.bearing_to(lm.x, lm.y);
+            if s.fov_half_rad < PI && !crate::geometry::in_view(b, s.fov_half_rad) {
+                continue;
+            }
+            let z = wrap(b + sampling::gaussian(&mut self.rng, BEARING_SIGMA_RAD));
+            let d = if s.class_only {
+                let mut class = lm.class;
+                if s.class_confusion > 0.0 && sampling::uniform(&mut self.rng) < s.class_confusion {
+                    let shift = 1 + sampling::index(&mut self.rng, Class::COUNT - 1);
+                    class = Class::ALL[(class as usize + shift) % Class::COUNT];
+                }
+                Detection::by_class(z, class)
+            } else {
+                Detection::with_id(z, lm.class, lm.id)
+            };
+            let _ = self.out.push(d);
         }
         STEP_MOTION
     }
@@ -142,10 +217,17 @@ impl Circuit {
 /// noise, integration and resampling pinned to fixed values (they decide
 /// how often the filter resamples and how wide the cloud is).
 pub fn filter_config() -> FilterConfig {
+    filter_config_for(Sensing::KNOWN)
+}
+
+/// [`filter_config`] told what the sensor reports: its confusion and
+/// field of view.
+pub fn filter_config_for(sensing: Sensing) -> FilterConfig {
     FilterConfig {
+        class_confusion: sensing.class_confusion,
         bearing_sigma_rad: BEARING_SIGMA_RAD,
         outlier_prob: 0.02,
-        fov_half_rad: PI,
+        fov_half_rad: sensing.fov_half_rad,
         motion: MotionNoise {
             d_per_m: 0.05,
             d_per_rad: 0.005,
@@ -204,11 +286,21 @@ pub fn setup<const N: usize>(
     n: usize,
     detections: usize,
 ) -> Result<(Circuit, BenchMap, XorShiftRng), FilterError> {
-    pf.set_config(filter_config())?;
+    setup_with(pf, n, detections, Sensing::KNOWN)
+}
+
+/// [`setup`] with the sensor reporting as `sensing` says.
+pub fn setup_with<const N: usize>(
+    pf: &mut ParticleFilter<N>,
+    n: usize,
+    detections: usize,
+    sensing: Sensing,
+) -> Result<(Circuit, BenchMap, XorShiftRng), FilterError> {
+    pf.set_config(filter_config_for(sensing))?;
     let mut rng = filter_rng();
     pf.init_around(START, INIT_SIGMA, n, &mut rng)?;
     let map = map();
-    let mut world = Circuit::new(detections);
+    let mut world = Circuit::with_sensing(detections, sensing);
     for _ in 0..WARMUP_STEPS {
         let motion = world.advance(&map);
         step(pf, motion, world.detections(), &map, &mut rng);

@@ -43,6 +43,10 @@ pub struct Summary {
     pub final_heading_error_deg: f64,
     /// Mean wall time of one firmware step on this host, microseconds.
     pub mean_step_us: f64,
+    /// Mean wall time of the filter alone (predict, update, estimate) a
+    /// step, microseconds; `null` where this process cannot time it (the
+    /// `sil` and `qemu` targets).
+    pub filter_us_per_step: Option<f64>,
     /// Whether the plan finished (chosen and specific modes).
     pub plan_completed: bool,
     /// Mean detections per step.
@@ -66,6 +70,9 @@ impl Summary {
         Summary {
             target: target.to_string(),
             link: out.link,
+            filter_us_per_step: out
+                .filter_ns
+                .map(|ns| ns as f64 / 1000.0 / out.record.steps.len().max(1) as f64),
             ..Summary::of(&out.record, cfg, out.plan_completed)
         }
     }
@@ -107,6 +114,7 @@ impl Summary {
             final_heading_error_deg: last
                 .map_or(f64::NAN, |s| f64::from(s.heading_error_rad).to_degrees()),
             mean_step_us: steps.iter().map(|s| s.step_us).sum::<f64>() / steps.len().max(1) as f64,
+            filter_us_per_step: None,
             plan_completed,
             mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
                 / steps.len().max(1) as f64,

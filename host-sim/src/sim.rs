@@ -91,6 +91,10 @@ pub struct RunOutput {
     pub link: Option<LinkReport>,
     /// Whether the plan finished (always true in random mode).
     pub plan_completed: bool,
+    /// Wall time spent in the filter alone (predict, update, estimate)
+    /// over the run, nanoseconds: on `direct`, where the core runs in this
+    /// process (`None` elsewhere).
+    pub filter_ns: Option<u64>,
 }
 
 /// The firmware configuration a simulation runs with.
@@ -431,6 +435,7 @@ fn drive(
         dataset: data,
         link: fw.report(),
         plan_completed: completed,
+        filter_ns: fw.filter_ns(),
     })
 }
 
@@ -523,5 +528,6 @@ fn replay_on(data: &Dataset, fw: &mut dyn Firmware) -> Result<RunOutput, SimErro
         dataset: data.clone(),
         link: fw.report(),
         plan_completed: completed,
+        filter_ns: fw.filter_ns(),
     })
 }

@@ -327,6 +327,13 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     bound.get_or_insert_with(|| BlockBound::new(xs, ys, ts, &pass.prune, map));
                 let m = bound.as_ref().map(|b| b.direction(cz, sz));
                 for (j, lm) in map.iter().enumerate() {
+                    let class_ll = if lm.class == class {
+                        0.0
+                    } else if pass.other_class_ll > f32::NEG_INFINITY {
+                        pass.other_class_ll
+                    } else {
+                        continue;
+                    };
                     // Skips only landmarks whose term is ≤ floor (or -inf)
                     // for every particle of the block: `filter::prune`'s
                     // invariant, which a change to this term must keep.
@@ -335,13 +342,6 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                             continue;
                         }
                     }
-                    let class_ll = if lm.class == class {
-                        0.0
-                    } else if pass.other_class_ll > f32::NEG_INFINITY {
-                        pass.other_class_ll
-                    } else {
-                        continue;
-                    };
                     for k in 0..len {
                         let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                         let ux = cs[k] * cz - sn[k] * sz;

@@ -84,6 +84,8 @@ pub(super) struct Levels {
     pub(super) other: Level,
     /// `(cos, sin)` of the field of view's half-angle (`None`: all round).
     pub(super) fov: Option<(f32, f32)>,
+    /// The field of view's half-angle.
+    pub(super) fov_half: f32,
 }
 
 impl Levels {
@@ -93,6 +95,7 @@ impl Levels {
         same: Level::Keep,
         other: Level::Keep,
         fov: None,
+        fov_half: PI,
     };
 
     /// The levels for a pass with these settings. The innovation bound is
@@ -120,6 +123,7 @@ impl Levels {
             other: level(other_class_ll),
             fov: (fov_half.is_finite() && fov_half >= 0.0 && fov_half < PI)
                 .then(|| (math::cos(fov_half), math::sin(fov_half))),
+            fov_half,
         }
     }
 
@@ -129,18 +133,50 @@ impl Levels {
     }
 }
 
+/// Slack of the cosine thresholds: the direction's unit vector from a
+/// two-step inverse square root (relative error below 1e-5) and the
+/// rounding of the thresholds themselves.
+const SLACK: f32 = 3e-5;
+
+/// `1/√x` for a positive normal `x`, to a relative error below 1e-5 (the
+/// bit-pattern first guess and two Newton steps; plain f32 arithmetic, so
+/// the same on every target).
+#[inline]
+fn inv_sqrt(x: f32) -> f32 {
+    let mut y = f32::from_bits(0x5f37_5a86u32.wrapping_sub(x.to_bits() >> 1));
+    let h = 0.5 * x;
+    y *= 1.5 - h * y * y;
+    y *= 1.5 - h * y * y;
+    y
+}
+
+/// One landmark's bound in a block.
+#[derive(Clone, Copy)]
+struct Bound {
+    /// Unit direction from the block's centre to the landmark.
+    dx: f32,
+    dy: f32,
+    /// Keep-thresholds on `m · d̂` for the own class and another class
+    /// (`-inf`: always kept, `+inf`: never).
+    same: f32,
+    other: f32,
+}
+
+impl Bound {
+    const KEEP: Bound = Bound {
+        dx: 0.0,
+        dy: 0.0,
+        same: f32::NEG_INFINITY,
+        other: f32::NEG_INFINITY,
+    };
+}
+
 /// One block's bound: per landmark (in map order) the direction from the
 /// block's centre and the cosine thresholds of the two levels.
 pub(super) struct BlockBound<const L: usize> {
     /// `(cos, sin)` of the block's centre heading.
     heading: (f32, f32),
-    /// Unit direction from the block's centre to each landmark.
-    dx: [f32; L],
-    dy: [f32; L],
-    /// Keep-thresholds on `m · d̂` for the own class and another class
-    /// (`-inf`: always kept, `+inf`: never).
-    same: [f32; L],
-    other: [f32; L],
+    lms: [Bound; L],
 }
 
 impl<const L: usize> BlockBound<L> {
@@ -187,73 +223,90 @@ impl<const L: usize> BlockBound<L> {
         let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
         let (wx, wy) = (x1 - x0, y1 - y0);
         // The disk holds the box: its radius rounded up generously.
-        let rho = 0.5 * math::sqrt(wx * wx + wy * wy) * 1.001 + 1e-6;
+        let w2 = wx * wx + wy * wy;
+        let rho = if w2.is_normal() {
+            0.5 * w2 * inv_sqrt(w2) * 1.001 + 1e-6
+        } else {
+            0.5 * math::sqrt(w2) * 1.001 + 1e-6
+        };
         let big = math::abs(x0)
             .max(math::abs(x1))
             .max(math::abs(y0))
             .max(math::abs(y1));
         let spread_ok = b <= MAX_SPREAD_RAD && rho.is_finite() && big.is_finite();
-        let (sb, cb) = (math::sin(b), math::cos(b));
+        if !spread_ok && levels.same != Level::Below && levels.other != Level::Below {
+            return None;
+        }
+        let (sb, cb) = kernel::sin_cos(b);
         let heading = {
             let (s, c) = kernel::sin_cos(wrap(t0 + 0.5 * (lo + hi)));
             (c, s)
         };
+        // `(cos, sin)` of `α = e_min + b` per level and of `half + b` for
+        // the view: the angle a landmark's direction must be past, less
+        // its own `asin(ρ/D)`.
+        let plus_b = |(c, s): (f32, f32)| (c * cb - s * sb, s * cb + c * sb);
+        let alpha = |level: Level| match level {
+            Level::Past(ce, se) => Some(plus_b((ce, se))),
+            _ => None,
+        };
+        let (a_same, a_other) = (alpha(levels.same), alpha(levels.other));
+        let a_fov = levels.fov.filter(|_| levels.fov_half + b < PI).map(plus_b);
+        let below = |level: Level| {
+            if level == Level::Below {
+                f32::INFINITY
+            } else {
+                f32::NEG_INFINITY
+            }
+        };
+        let (below_same, below_other) = (below(levels.same), below(levels.other));
         let mut out = BlockBound {
             heading,
-            dx: [0.0; L],
-            dy: [0.0; L],
-            same: [f32::NEG_INFINITY; L],
-            other: [f32::NEG_INFINITY; L],
+            lms: [Bound::KEEP; L],
         };
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
             // A level that is always below the floor needs no geometry.
-            let (mut same, mut other) = (
-                if levels.same == Level::Below {
-                    f32::INFINITY
-                } else {
-                    f32::NEG_INFINITY
-                },
-                if levels.other == Level::Below {
-                    f32::INFINITY
-                } else {
-                    f32::NEG_INFINITY
-                },
-            );
-            if spread_ok {
-                let (dx, dy) = (lm.x - cx, lm.y - cy);
-                let d = math::sqrt(dx * dx + dy * dy);
+            let mut bound = Bound {
+                same: below_same,
+                other: below_other,
+                ..Bound::KEEP
+            };
+            let (dx, dy) = (lm.x - cx, lm.y - cy);
+            let d2 = dx * dx + dy * dy;
+            if spread_ok && d2.is_normal() {
+                let inv_d = inv_sqrt(d2);
+                let d = d2 * inv_d;
                 let scale = big.max(math::abs(lm.x)).max(math::abs(lm.y));
-                if d.is_finite() && rho <= MAX_RATIO * d && d - rho >= 1e-3 * scale + 1e-6 {
-                    let (ux, uy) = (dx / d, dy / d);
-                    out.dx[j] = ux;
-                    out.dy[j] = uy;
-                    let sa = rho / d;
-                    let ca = math::sqrt(1.0 - sa * sa);
-                    // T = asin(ρ/D) + ht + margin, in [0, π/2].
-                    let (cos_t, sin_t) = (ca * cb - sa * sb, sa * cb + ca * sb);
-                    let past = |level: Level, keep: f32| match level {
-                        Level::Past(ce, se) => ce * cos_t - se * sin_t,
-                        _ => keep,
+                // `s ≥ ρ/D = sin a`, and `1 − s² ≤ cos a`.
+                let s = rho * inv_d * (1.0 + 1e-4);
+                if s <= MAX_RATIO && d - rho >= 1e-3 * scale + 1e-6 {
+                    let c_low = 1.0 - s * s;
+                    // A lower bound on cos(α + a), for α + a ≤ π.
+                    let thr = |(ca, sa): (f32, f32)| {
+                        ca * (if ca >= 0.0 { c_low } else { 1.0 }) - sa * s - SLACK
                     };
-                    same = past(levels.same, same);
-                    other = past(levels.other, other);
-                    if let Some((cf, sf)) = levels.fov {
+                    bound.dx = dx * inv_d;
+                    bound.dy = dy * inv_d;
+                    if let Some(a) = a_same {
+                        bound.same = thr(a);
+                    }
+                    if let Some(a) = a_other {
+                        bound.other = thr(a);
+                    }
+                    if let Some(a) = a_fov {
                         // Out of view for the whole block: the centre's
-                        // direction past half + T (which is below π).
-                        if cf > -cos_t {
-                            let h = heading.0 * ux + heading.1 * uy;
-                            if h < cf * cos_t - sf * sin_t {
-                                same = f32::INFINITY;
-                                other = f32::INFINITY;
-                            }
+                        // direction past half + b + a (checked below π).
+                        let h = heading.0 * bound.dx + heading.1 * bound.dy;
+                        if a.0 > -c_low && h < thr(a) {
+                            bound.same = f32::INFINITY;
+                            bound.other = f32::INFINITY;
                         }
                     }
                 }
             }
-            any |= same > f32::NEG_INFINITY || other > f32::NEG_INFINITY;
-            out.same[j] = same;
-            out.other[j] = other;
+            any |= bound.same > f32::NEG_INFINITY || bound.other > f32::NEG_INFINITY;
+            out.lms[j] = bound;
         }
         any.then_some(out)
     }
@@ -271,12 +324,12 @@ impl<const L: usize> BlockBound<L> {
     /// `same`: it has the detection's class.
     #[inline]
     pub(super) fn keeps(&self, j: usize, m: (f32, f32), same: bool) -> bool {
-        let Some(&thr) = (if same { &self.same } else { &self.other }).get(j) else {
-            return true;
-        };
-        match (self.dx.get(j), self.dy.get(j)) {
-            (Some(&ux), Some(&uy)) => !(m.0 * ux + m.1 * uy < thr),
-            _ => true,
+        match self.lms.get(j) {
+            Some(b) => {
+                let thr = if same { b.same } else { b.other };
+                !(m.0 * b.dx + m.1 * b.dy < thr)
+            }
+            None => true,
         }
     }
 }

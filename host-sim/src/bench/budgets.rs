@@ -217,7 +217,7 @@ pub fn budget_table(rows: &[BudgetRow]) -> String {
 
 /// The deterministic numbers of one QEMU bench run, as budget metrics:
 /// section `qemu_<math>`, one `instructions_per_particle_step_p<N>_d<D>`
-/// a case, plus the M4F's `size_of` of the 1000-particle node.
+/// a case (`…_class`, `…_class_c10` for colours only, with 10 % confusion), plus the M4F's `size_of` of the 1000-particle node.
 pub fn qemu_metrics(report: &QemuReport, metrics: &mut Metrics) {
     let section = metrics
         .entry(format!("qemu_{}", report.math.name()))
@@ -226,8 +226,10 @@ pub fn qemu_metrics(report: &QemuReport, metrics: &mut Metrics) {
         let v = report.step_instructions_per_particle_step(c);
         section.insert(
             format!(
-                "instructions_per_particle_step_p{}_d{}",
-                c.particles, c.detections
+                "instructions_per_particle_step_p{}_d{}{}",
+                c.particles,
+                c.detections,
+                c.metric_suffix()
             ),
             (v * 10.0).round() / 10.0,
         );

@@ -84,13 +84,22 @@ pub enum BenchError {
     },
     /// No compiled-in QEMU case has these parameters.
     NoCase {
-        /// Particles asked for.
-        particles: u32,
-        /// Detections asked for.
-        detections: u32,
-        /// The cases there are, `particles x detections`.
-        available: Vec<(u32, u32)>,
+        /// The case asked for (`particles x detections`, its sensing).
+        asked: String,
+        /// The cases there are, in the same form.
+        available: Vec<String>,
     },
+    /// `--class-confusion` outside `[0, 1)`.
+    BadClassConfusion(f32),
+    /// `--class-confusion` above 0 with known ids.
+    ConfusionWithKnownIds,
+    /// `--fov-deg` outside `(0, 360]`.
+    BadFov(f32),
+    /// `--workload run` or `--fov-deg` with `--target qemu` (the board runs
+    /// its compiled-in tracking cases, all round).
+    QemuTrackingOnly,
+    /// The `run` workload's simulation failed.
+    Run(crate::sim::SimError),
     /// An ELF could not be read.
     Elf(ElfError),
 }
@@ -156,20 +165,23 @@ impl fmt::Display for BenchError {
                 built.name(),
                 asked.name()
             ),
-            BenchError::NoCase {
-                particles,
-                detections,
-                available,
-            } => {
-                let cases: Vec<String> =
-                    available.iter().map(|(p, d)| format!("{p}x{d}")).collect();
-                write!(
-                    f,
-                    "no compiled-in QEMU case with {particles} particles and {detections} \
-                     detections (cases, particles x detections: {})",
-                    cases.join(", ")
-                )
+            BenchError::NoCase { asked, available } => write!(
+                f,
+                "no compiled-in QEMU case {asked} (cases: {})",
+                available.join(", ")
+            ),
+            BenchError::BadClassConfusion(p) => {
+                write!(f, "--class-confusion must be in [0, 1), not {p}")
             }
+            BenchError::ConfusionWithKnownIds => {
+                f.write_str("--class-confusion needs --correspondence class")
+            }
+            BenchError::BadFov(d) => write!(f, "--fov-deg must be in (0, 360], not {d}"),
+            BenchError::QemuTrackingOnly => f.write_str(
+                "--target qemu runs the board's compiled-in tracking cases, all round: \
+                 no --workload run, no --fov-deg",
+            ),
+            BenchError::Run(e) => write!(f, "the run workload: {e}"),
             BenchError::Elf(e) => write!(f, "{e}"),
         }
     }
@@ -182,6 +194,7 @@ impl std::error::Error for BenchError {
             BenchError::Json(e) => Some(e),
             BenchError::Qemu(e) => Some(e),
             BenchError::Elf(e) => Some(e),
+            BenchError::Run(e) => Some(e),
             _ => None,
         }
     }

@@ -2,8 +2,10 @@
 //! nanoseconds per particle-step (wall clock: for reading, never for CI
 //! thresholds), and the filter's and the HIL node's sizes here.
 
-use super::scenario::{self, WARMUP_STEPS};
-use super::{host_math, BenchArgs, BenchError};
+use super::scenario::{self, Sensing, WARMUP_STEPS};
+use super::{host_math, BenchArgs, BenchCorrespondence, BenchError, Workload};
+use crate::config::{Correspondence, SimConfig};
+use crate::sim::{self, RunOptions, Target};
 use firmware::filter::ParticleFilter;
 use firmware::hil::HilNode;
 use serde_json::json;
@@ -15,8 +17,8 @@ use std::time::{Duration, Instant};
 pub struct HostRun {
     /// Active particles.
     pub particles: usize,
-    /// Detections a step.
-    pub detections: usize,
+    /// Detections a step (the run workload: the mean).
+    pub detections: f64,
     /// The filter's capacity the run used.
     pub capacity: usize,
     /// `size_of` that filter, bytes.
@@ -54,6 +56,7 @@ const BENCH_STACK: usize = 256 << 20;
 pub fn run_host(
     particles: usize,
     detections: usize,
+    sensing: Sensing,
     steps: Option<u32>,
     min_time: Duration,
 ) -> Result<HostRun, BenchError> {
@@ -64,11 +67,11 @@ pub fn run_host(
         });
     };
     let work = move || match capacity {
-        128 => run_host_in::<128>(particles, detections, steps, min_time),
-        1024 => run_host_in::<1024>(particles, detections, steps, min_time),
-        16_384 => run_host_in::<16_384>(particles, detections, steps, min_time),
-        131_072 => run_host_in::<131_072>(particles, detections, steps, min_time),
-        _ => run_host_in::<{ 1 << 20 }>(particles, detections, steps, min_time),
+        128 => run_host_in::<128>(particles, detections, sensing, steps, min_time),
+        1024 => run_host_in::<1024>(particles, detections, sensing, steps, min_time),
+        16_384 => run_host_in::<16_384>(particles, detections, sensing, steps, min_time),
+        131_072 => run_host_in::<131_072>(particles, detections, sensing, steps, min_time),
+        _ => run_host_in::<{ 1 << 20 }>(particles, detections, sensing, steps, min_time),
     };
     std::thread::Builder::new()
         .name("bench".into())
@@ -82,12 +85,13 @@ pub fn run_host(
 fn run_host_in<const N: usize>(
     particles: usize,
     detections: usize,
+    sensing: Sensing,
     steps: Option<u32>,
     min_time: Duration,
 ) -> Result<HostRun, BenchError> {
     let mut pf: Box<ParticleFilter<N>> = Box::new(ParticleFilter::new(Default::default()));
-    let (mut world, map, mut rng) =
-        scenario::setup(&mut pf, particles, detections).map_err(BenchError::Scenario)?;
+    let (mut world, map, mut rng) = scenario::setup_with(&mut pf, particles, detections, sensing)
+        .map_err(BenchError::Scenario)?;
     let epoch = Instant::now();
     let clock = || epoch.elapsed().as_nanos() as u64;
     let totals = match steps {
@@ -107,7 +111,7 @@ fn run_host_in<const N: usize>(
     };
     Ok(HostRun {
         particles,
-        detections,
+        detections: detections as f64,
         capacity: N,
         filter_bytes: std::mem::size_of::<ParticleFilter<N>>(),
         totals,
@@ -125,6 +129,62 @@ fn add_totals(sum: &mut Totals, t: &Totals) {
     sum.position_error_mm = t.position_error_mm;
 }
 
+/// Seed of the `run` workload (the issue's measurements used it).
+pub const RUN_SEED: u64 = 3;
+/// Steps of the `run` workload unless `--steps` says otherwise.
+pub const RUN_STEPS: u32 = 300;
+
+/// The `run` workload: a default `host-sim run random` from a global start
+/// ([`RUN_SEED`], `steps` steps) on `direct` with these particles and this
+/// sensor, the filter alone timed inside the core (predict, update,
+/// estimate). The phases are not split: `totals.update` holds the whole.
+pub fn run_workload(args: &BenchArgs, steps: u32) -> Result<HostRun, BenchError> {
+    let cfg = SimConfig {
+        seed: RUN_SEED,
+        steps,
+        particles: args.particles,
+        correspondence: match args.correspondence {
+            BenchCorrespondence::Known => Correspondence::Known,
+            BenchCorrespondence::Class => Correspondence::Class,
+        },
+        class_confusion: args.class_confusion,
+        fov_deg: args.fov_deg,
+        ..SimConfig::default()
+    };
+    let out = sim::run_with(
+        &cfg,
+        &RunOptions {
+            target: Target::Direct,
+            faults: None,
+        },
+        &mut |_, _| {},
+    )
+    .map_err(BenchError::Run)?;
+    let recs = &out.record.steps;
+    let n = recs.len().max(1) as u32;
+    let last = recs.last();
+    let totals = Totals {
+        steps: n,
+        update: out.filter_ns.unwrap_or(0),
+        resampled: recs.iter().filter(|s| s.resampled).count() as u32,
+        staged: recs.iter().filter(|s| s.stages > 0).count() as u32,
+        position_error_mm: last.map_or(0, |s| (s.position_error_m * 1000.0) as u32),
+        ..Totals::default()
+    };
+    let particles = args.particles as usize;
+    Ok(HostRun {
+        particles,
+        detections: recs.iter().map(|s| s.detections.len() as f64).sum::<f64>() / f64::from(n),
+        capacity: match particles {
+            n if n <= 1024 => 1024,
+            n if n <= 16_384 => 16_384,
+            _ => crate::config::MAX_PARTICLES as usize,
+        },
+        filter_bytes: 0,
+        totals,
+    })
+}
+
 pub(crate) fn bench_host(args: &BenchArgs) -> Result<String, BenchError> {
     let built = host_math();
     if let Some(asked) = args.math {
@@ -135,13 +195,16 @@ pub(crate) fn bench_host(args: &BenchArgs) -> Result<String, BenchError> {
     if args.firmware.is_some() {
         return Err(BenchError::FirmwareOnHost);
     }
-    let measure = || {
-        run_host(
+    let sensing = args.sensing()?;
+    let measure = || match args.workload {
+        Workload::Tracking => run_host(
             args.particles as usize,
             args.detections as usize,
+            sensing,
             args.steps,
             Duration::from_secs(1),
-        )
+        ),
+        Workload::Run => run_workload(args, args.steps.unwrap_or(RUN_STEPS)),
     };
     let mut run = measure()?;
     let mut all = vec![run.ns_per_particle_step()];
@@ -158,6 +221,10 @@ pub(crate) fn bench_host(args: &BenchArgs) -> Result<String, BenchError> {
         let v = json!({
             "target": "host",
             "math": built.name(),
+            "workload": args.workload.name(),
+            "correspondence": args.correspondence.name(),
+            "class_confusion": args.class_confusion,
+            "fov_deg": args.fov_deg,
             "particles": run.particles,
             "detections": run.detections,
             "steps": t.steps,
@@ -182,30 +249,43 @@ pub(crate) fn bench_host(args: &BenchArgs) -> Result<String, BenchError> {
         return Ok(serde_json::to_string_pretty(&v)?);
     }
     let mut s = String::new();
-    let _ = writeln!(
+    let _ =
+        writeln!(
         s,
-        "host, {} math, {} particles, {} detections: {:.2} ns per particle-step \
+        "host, {} math, {} workload, {} correspondence (confusion {}, view {}°), {} particles, \
+         {:.1} detections: {:.2} ns per particle-step \
          ({:.1} µs per step over {} steps after {} warm-up; fastest of {} runs: {})",
         built.name(),
+        args.workload.name(),
+        args.correspondence.name(),
+        args.class_confusion,
+        args.fov_deg,
         run.particles,
         run.detections,
         run.ns_per_particle_step(),
         t.total() as f64 / f64::from(t.steps) / 1000.0,
         t.steps,
-        WARMUP_STEPS,
+        if args.workload == Workload::Run { 0 } else { WARMUP_STEPS },
         all.len(),
         all.iter()
             .map(|v| format!("{v:.2}"))
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let _ = writeln!(
-        s,
-        "  predict {:.2}, update {:.2}, estimate {:.2} ns per particle-step",
-        run.per_particle_step(t.predict),
-        run.per_particle_step(t.update),
-        run.per_particle_step(t.estimate)
-    );
+    if args.workload == Workload::Run {
+        let _ = writeln!(
+            s,
+            "  the filter alone (predict, update, estimate), from a global start"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "  predict {:.2}, update {:.2}, estimate {:.2} ns per particle-step",
+            run.per_particle_step(t.predict),
+            run.per_particle_step(t.update),
+            run.per_particle_step(t.estimate)
+        );
+    }
     let _ = writeln!(
         s,
         "  resampled {} of {} steps, progressive correction in {}, final position error {:.3} m",

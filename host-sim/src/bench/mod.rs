@@ -18,6 +18,15 @@
 //!   reports instructions per particle-step for the requested case (and
 //!   all the others).
 //!
+//! `--correspondence class` makes the sensor a colour camera (class-only
+//! detections; `--class-confusion P` reports a detection as another
+//! colour with probability `P`, and the filter is told so; `--fov-deg`
+//! narrows its view). `--workload run` (host only) measures instead what a
+//! user's run costs: the filter alone (predict, update, estimate, timed
+//! inside the core's `App::step`) over a default `host-sim run random`
+//! from a global start (seed 3, `--steps` steps, default 300, on the
+//! `direct` target), per particle-step.
+//!
 //! `--math` names the firmware's math backend. On the host it must be the
 //! one this binary was built with (`--features micromath` forwards the
 //! firmware's feature: `cargo run --release -p host-sim --features
@@ -63,7 +72,7 @@ pub use elf::{elf32_sections, elf_sizes, ElfError, ElfFormat, ElfSizes};
 pub use error::BenchError;
 pub use host::{host_memory, run_host, HostMemory, HostRun, Totals, HOST_CAPACITIES};
 pub use qemu::{board_target_dir, build_board, run_qemu_bench, QemuCase, QemuReport, BENCH_BIN};
-pub use scenario::{LANDMARKS, WARMUP_STEPS};
+pub use scenario::{Sensing, LANDMARKS, WARMUP_STEPS};
 
 /// Where the benchmark runs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
@@ -81,6 +90,47 @@ impl BenchTarget {
         match self {
             BenchTarget::Host => "host",
             BenchTarget::Qemu => "qemu",
+        }
+    }
+}
+
+/// What the benchmark's sensor reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum BenchCorrespondence {
+    /// Landmark ids (the filter knows which landmark it measured).
+    #[default]
+    Known,
+    /// Colours only: the filter associates by class.
+    Class,
+}
+
+impl BenchCorrespondence {
+    /// The name (`known` or `class`).
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchCorrespondence::Known => "known",
+            BenchCorrespondence::Class => "class",
+        }
+    }
+}
+
+/// What the host measures.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Workload {
+    /// The fixed scenario: a converged filter tracking (the default).
+    #[default]
+    Tracking,
+    /// A default `host-sim run random` from a global start, the filter
+    /// alone timed (what a user's run costs).
+    Run,
+}
+
+impl Workload {
+    /// The name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Workload::Tracking => "tracking",
+            Workload::Run => "run",
         }
     }
 }
@@ -161,6 +211,42 @@ pub struct BenchArgs {
     /// A prebuilt board `bench` ELF for --target qemu [default: build it].
     #[arg(long, value_name = "ELF")]
     pub firmware: Option<PathBuf>,
+    /// What the sensor reports: landmark ids, or colours only.
+    #[arg(long, value_enum, default_value = "known")]
+    pub correspondence: BenchCorrespondence,
+    /// Colours only: probability a detection is reported as another colour
+    /// (the filter is told the same).
+    #[arg(long, default_value_t = 0.0)]
+    pub class_confusion: f32,
+    /// The sensor's (and the filter's) field of view, degrees (host only).
+    #[arg(long, default_value_t = 360.0)]
+    pub fov_deg: f32,
+    /// What to measure (host only): the tracking scenario, or a default
+    /// run from a global start (the filter alone).
+    #[arg(long, value_enum, default_value = "tracking")]
+    pub workload: Workload,
+}
+
+impl BenchArgs {
+    /// The scenario's sensing these arguments ask for.
+    pub fn sensing(&self) -> Result<scenario::Sensing, BenchError> {
+        let c = self.class_confusion;
+        if !(c.is_finite() && (0.0..1.0).contains(&c)) {
+            return Err(BenchError::BadClassConfusion(c));
+        }
+        if c > 0.0 && self.correspondence == BenchCorrespondence::Known {
+            return Err(BenchError::ConfusionWithKnownIds);
+        }
+        let fov = self.fov_deg;
+        if !(fov.is_finite() && fov > 0.0 && fov <= 360.0) {
+            return Err(BenchError::BadFov(fov));
+        }
+        Ok(scenario::Sensing {
+            class_only: self.correspondence == BenchCorrespondence::Class,
+            class_confusion: c,
+            fov_half_rad: (fov.to_radians() * 0.5).min(firmware::math::PI),
+        })
+    }
 }
 
 /// Runs `host-sim bench`; the text or JSON to print.
@@ -171,6 +257,7 @@ pub fn bench_main(args: &BenchArgs) -> Result<String, BenchError> {
     if args.particles == 0 {
         return Err(BenchError::NoParticles);
     }
+    args.sensing()?;
     match args.target {
         BenchTarget::Host => host::bench_host(args),
         BenchTarget::Qemu => qemu::bench_qemu(args),

@@ -5,7 +5,7 @@
 use super::elf::{elf_json, elf_line, elf_sizes};
 use super::host::host_memory;
 use super::scenario::Totals;
-use super::{BenchArgs, BenchError, MathBackend};
+use super::{BenchArgs, BenchCorrespondence, BenchError, MathBackend, Workload};
 use crate::qemu::{self, QemuBoard, QemuOptions};
 use serde_json::{json, Map as JsonMap, Value};
 use std::collections::BTreeMap;
@@ -25,8 +25,47 @@ pub struct QemuCase {
     pub detections: u32,
     /// Warm-up steps.
     pub warmup: u32,
+    /// What the sensor reported: ids, or colours only.
+    pub correspondence: BenchCorrespondence,
+    /// Colours only: the probability of a confused colour.
+    pub class_confusion: f32,
     /// The sums over the measured steps, in ticks.
     pub totals: Totals,
+}
+
+impl QemuCase {
+    /// `particles x detections`, with the sensing when colours only
+    /// (`1000x40 class`, `1000x40 class confusion 0.1`).
+    pub fn label(&self) -> String {
+        case_label(
+            self.particles,
+            self.detections,
+            self.correspondence,
+            self.class_confusion,
+        )
+    }
+
+    /// The budget key's suffix: empty for known ids, `_class` or
+    /// `_class_c10` (confusion in percent).
+    pub fn metric_suffix(&self) -> String {
+        match self.correspondence {
+            BenchCorrespondence::Known => String::new(),
+            BenchCorrespondence::Class if self.class_confusion > 0.0 => {
+                format!("_class_c{}", (self.class_confusion * 100.0).round() as u32)
+            }
+            BenchCorrespondence::Class => "_class".into(),
+        }
+    }
+}
+
+fn case_label(p: u32, d: u32, corr: BenchCorrespondence, confusion: f32) -> String {
+    match corr {
+        BenchCorrespondence::Known => format!("{p}x{d}"),
+        BenchCorrespondence::Class if confusion > 0.0 => {
+            format!("{p}x{d} class confusion {confusion}")
+        }
+        BenchCorrespondence::Class => format!("{p}x{d} class"),
+    }
 }
 
 /// What one run of the board's bench binary printed.
@@ -105,10 +144,22 @@ impl QemuReport {
                 }
                 "case" => {
                     let small = |k: &str| num(k).map(|v| v as u32);
+                    // Absent in the known-id cases: ids, no confusion.
+                    let correspondence = match kv.get("correspondence") {
+                        None | Some(&"known") => BenchCorrespondence::Known,
+                        Some(&"class") => BenchCorrespondence::Class,
+                        Some(_) => return Err(bad("correspondence")),
+                    };
+                    let class_confusion = match kv.get("class_confusion_pct") {
+                        None => 0.0,
+                        Some(_) => num("class_confusion_pct")? as f32 / 100.0,
+                    };
                     r.cases.push(QemuCase {
                         particles: small("particles")?,
                         detections: small("detections")?,
                         warmup: small("warmup")?,
+                        correspondence,
+                        class_confusion,
                         totals: Totals {
                             steps: small("steps")?,
                             predict: num("predict")?,
@@ -154,11 +205,25 @@ impl QemuReport {
             .sum()
     }
 
-    /// The case with these parameters.
+    /// The known-id case with these parameters.
     pub fn case(&self, particles: u32, detections: u32) -> Option<&QemuCase> {
-        self.cases
-            .iter()
-            .find(|c| c.particles == particles && c.detections == detections)
+        self.case_with(particles, detections, BenchCorrespondence::Known, 0.0)
+    }
+
+    /// The case with these parameters and sensing.
+    pub fn case_with(
+        &self,
+        particles: u32,
+        detections: u32,
+        correspondence: BenchCorrespondence,
+        class_confusion: f32,
+    ) -> Option<&QemuCase> {
+        self.cases.iter().find(|c| {
+            c.particles == particles
+                && c.detections == detections
+                && c.correspondence == correspondence
+                && (c.class_confusion - class_confusion).abs() < 1e-4
+        })
     }
 
     fn case_json(&self, c: &QemuCase) -> Value {
@@ -167,6 +232,8 @@ impl QemuReport {
         json!({
             "particles": c.particles,
             "detections": c.detections,
+            "correspondence": c.correspondence.name(),
+            "class_confusion": c.class_confusion,
             "steps": t.steps,
             "warmup_steps": c.warmup,
             "instructions_per_particle_step": self.step_instructions_per_particle_step(c),
@@ -236,6 +303,9 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
     if args.steps.is_some() {
         return Err(BenchError::StepsOnQemu);
     }
+    if args.workload != Workload::Tracking || args.fov_deg != 360.0 {
+        return Err(BenchError::QemuTrackingOnly);
+    }
     let math = args.math.unwrap_or(MathBackend::Libm);
     let (elf, node_elf) = match &args.firmware {
         Some(elf) => (elf.clone(), elf.with_file_name(qemu::BOARD_BIN)),
@@ -253,15 +323,20 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         });
     }
     let case = report
-        .case(args.particles, args.detections)
+        .case_with(
+            args.particles,
+            args.detections,
+            args.correspondence,
+            args.class_confusion,
+        )
         .ok_or_else(|| BenchError::NoCase {
-            particles: args.particles,
-            detections: args.detections,
-            available: report
-                .cases
-                .iter()
-                .map(|c| (c.particles, c.detections))
-                .collect(),
+            asked: case_label(
+                args.particles,
+                args.detections,
+                args.correspondence,
+                args.class_confusion,
+            ),
+            available: report.cases.iter().map(QemuCase::label).collect(),
         })?;
     let node_sizes = elf_sizes(&node_elf).ok();
     let bench_sizes = elf_sizes(&elf)?;
@@ -309,18 +384,18 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "qemu (Cortex-M4F, -icount shift=0), {} math: {} particles, {} detections: \
+        "qemu (Cortex-M4F, -icount shift=0), {} math: {}: \
          {:.1} instructions per particle-step",
         report.math.name(),
-        case.particles,
-        case.detections,
+        case.label(),
         report.step_instructions_per_particle_step(case)
     );
     let _ = writeln!(
         s,
-        "{:>9} {:>10} {:>6} {:>12} {:>10} {:>10} {:>10} {:>10}",
+        "{:>9} {:>10} {:>12} {:>6} {:>12} {:>10} {:>10} {:>10} {:>10}",
         "particles",
         "detections",
+        "sensing",
         "steps",
         "instr/p-step",
         "predict",
@@ -333,9 +408,13 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         let ipps = |ticks| report.instructions_per_particle_step(c, ticks);
         let _ = writeln!(
             s,
-            "{:>9} {:>10} {:>6} {:>12.1} {:>10.1} {:>10.1} {:>10.1} {:>7}/{}",
+            "{:>9} {:>10} {:>12} {:>6} {:>12.1} {:>10.1} {:>10.1} {:>10.1} {:>7}/{}",
             c.particles,
             c.detections,
+            match c.metric_suffix().as_str() {
+                "" => "ids",
+                s => s.trim_start_matches('_'),
+            },
             t.steps,
             report.step_instructions_per_particle_step(c),
             ipps(t.predict),

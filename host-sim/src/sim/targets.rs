@@ -24,6 +24,21 @@ pub(super) trait Firmware {
     fn step(&mut self, input: StepInput) -> Result<StepResult, SimError>;
     fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError>;
     fn report(&mut self) -> Option<LinkReport>;
+    /// Nanoseconds spent in the filter alone, where this process can
+    /// time it (the core in-process: `direct`).
+    fn filter_ns(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// Nanoseconds since the first call: the clock `direct` times the filter
+/// with (a plain `fn`, as the core's `App::set_filter_clock` takes).
+fn host_clock_ns() -> u64 {
+    static EPOCH: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    EPOCH
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos() as u64
 }
 
 /// The core called directly.
@@ -42,6 +57,7 @@ impl<const N: usize> Firmware for Direct<N> {
         let mut app = Box::new(App::unconfigured(*bounds));
         app.set_up(*cfg, *bounds, landmarks, plan.clone())
             .map_err(SimError::App)?;
+        app.set_filter_clock(Some(host_clock_ns));
         self.app = Some(app);
         Ok(())
     }
@@ -73,6 +89,10 @@ impl<const N: usize> Firmware for Direct<N> {
 
     fn report(&mut self) -> Option<LinkReport> {
         None
+    }
+
+    fn filter_ns(&self) -> Option<u64> {
+        self.app.as_ref().map(|app| app.filter_time())
     }
 }
 

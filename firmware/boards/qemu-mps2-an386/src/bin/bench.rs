@@ -18,6 +18,7 @@
 //! prim: name=atan2 calls=1000 ticks=… empty_ticks=…
 //! measure: particles=1000 detections=40
 //! case: particles=1000 detections=40 warmup=20 steps=20 predict=… update=… estimate=… resampled=… staged=… reinitialised=… position_error_mm=…
+//! case: particles=1000 detections=40 correspondence=class class_confusion_pct=10 warmup=20 steps=20 …
 //! done
 //! ```
 //!
@@ -28,7 +29,7 @@
 use core::hint::black_box;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use firmware::bench_scenario;
+use firmware::bench_scenario::{self, Sensing};
 use firmware::filter::ParticleFilter;
 use firmware::hil::HilNode;
 use firmware::{geometry, math, sampling};
@@ -37,10 +38,22 @@ use qemu_mps2_an386::{cycles, exit, fail};
 /// Capacity of the filter every case runs in.
 const CAPACITY: usize = 1024;
 
-/// `(particles, detections, measured steps)`: enough steps that each case
-/// is millions of instructions, so the 40-instruction tick and the clock
-/// reads are far below 0.1%.
-const CASES: [(usize, usize, u32); 3] = [(100, 1, 200), (1000, 1, 50), (1000, 40, 20)];
+/// Colours only, 10 % confused.
+const CONFUSED: Sensing = Sensing::class_with_confusion(0.1);
+
+/// `(particles, detections, measured steps, sensing)`: enough steps that
+/// each case is millions of instructions, so the 40-instruction tick and
+/// the clock reads are far below 0.1%. Known ids first, then colours
+/// only (`--correspondence class`), with and without confusion.
+const CASES: [(usize, usize, u32, Sensing); 7] = [
+    (100, 1, 200, Sensing::KNOWN),
+    (1000, 1, 50, Sensing::KNOWN),
+    (1000, 40, 20, Sensing::KNOWN),
+    (1000, 40, 20, Sensing::CLASS),
+    (1000, 40, 20, CONFUSED),
+    (1000, 10, 40, Sensing::CLASS),
+    (1000, 10, 40, CONFUSED),
+];
 
 /// Calls per primitive measured.
 const PRIM_CALLS: u32 = 1000;
@@ -87,28 +100,47 @@ fn main() -> ! {
     else {
         fail("filter taken twice");
     };
-    for (n, d, steps) in CASES {
-        let Ok((mut world, map, mut rng)) = bench_scenario::setup(pf, n, d) else {
+    for (n, d, steps, sensing) in CASES {
+        let Ok((mut world, map, mut rng)) = bench_scenario::setup_with(pf, n, d, sensing) else {
             fail("scenario setup refused");
         };
         // Marks the start of the measured steps (for instruction traces of
         // QEMU, `-d exec`: docs/BENCHMARKS.md).
         hprintln!("measure: particles={} detections={}", n, d);
         let t = bench_scenario::measure(pf, &mut world, &map, &mut rng, steps, || clock.now());
-        hprintln!(
-            "case: particles={} detections={} warmup={} steps={} predict={} update={} estimate={} resampled={} staged={} reinitialised={} position_error_mm={}",
-            n,
-            d,
-            bench_scenario::WARMUP_STEPS,
-            t.steps,
-            t.predict,
-            t.update,
-            t.estimate,
-            t.resampled,
-            t.staged,
-            t.reinitialised,
-            t.position_error_mm
-        );
+        // Known-id cases print what they always printed.
+        if sensing.class_only {
+            hprintln!(
+                "case: particles={} detections={} correspondence=class class_confusion_pct={} warmup={} steps={} predict={} update={} estimate={} resampled={} staged={} reinitialised={} position_error_mm={}",
+                n,
+                d,
+                (sensing.class_confusion * 100.0 + 0.5) as u32,
+                bench_scenario::WARMUP_STEPS,
+                t.steps,
+                t.predict,
+                t.update,
+                t.estimate,
+                t.resampled,
+                t.staged,
+                t.reinitialised,
+                t.position_error_mm
+            );
+        } else {
+            hprintln!(
+                "case: particles={} detections={} warmup={} steps={} predict={} update={} estimate={} resampled={} staged={} reinitialised={} position_error_mm={}",
+                n,
+                d,
+                bench_scenario::WARMUP_STEPS,
+                t.steps,
+                t.predict,
+                t.update,
+                t.estimate,
+                t.resampled,
+                t.staged,
+                t.reinitialised,
+                t.position_error_mm
+            );
+        }
     }
     hprintln!("done");
     exit(true)
