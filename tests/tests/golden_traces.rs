@@ -1,6 +1,6 @@
-//! Golden traces: short runs of every eval scenario but the camera ones
-//! (see `cases`), a camera, the three simulation modes and a faulty link,
-//! held byte for byte against the `trace.csv` files committed under
+//! Golden traces: short runs of every eval scenario (the camera ones as
+//! `eval-camera-*`, shorter), colours only all round and with a camera,
+//! the three simulation modes and a faulty link, held byte for byte against the `trace.csv` files committed under
 //! `tests/golden/`, on `direct`, `sil` and the Cortex-M4F firmware in QEMU.
 //!
 //! They pin behaviour across refactors: a change that is meant to move code
@@ -20,6 +20,9 @@ use std::path::PathBuf;
 /// Steps of each golden run: long enough to converge, resample, temper and
 /// (in `kidnap`) lose and find the robot again; short enough for CI.
 const STEPS: u32 = 80;
+/// Steps of the eval's camera scenarios (colours only, narrow views: the
+/// costlier runs in QEMU).
+const CAMERA_STEPS: u32 = 40;
 
 /// Every golden case: a name (the file's stem) and its configuration.
 fn cases() -> Vec<(String, SimConfig, Option<LinkFaults>)> {
@@ -27,19 +30,29 @@ fn cases() -> Vec<(String, SimConfig, Option<LinkFaults>)> {
         steps: STEPS,
         ..EvalArgs::default()
     };
-    // The eval's camera scenarios are left out: the `camera-90` case below
-    // (colours only, 90° view) already pins that path, and their noisy
-    // forms combine the confusion and outliers pinned by `confusion-10`
-    // and `outliers-5`; six more runs would only lengthen the QEMU check.
+    // Every eval scenario; the camera ones (colours only, a narrow view,
+    // with and without noise) in fewer steps, to keep the QEMU check short,
+    // and as `eval-camera-*` (`camera-90` below is the older seed-4 case).
+    let camera_args = EvalArgs {
+        steps: CAMERA_STEPS,
+        ..EvalArgs::default()
+    };
     let mut out: Vec<(String, SimConfig, Option<LinkFaults>)> = eval::SCENARIOS
         .iter()
-        .filter(|sc| !eval::CAMERA_SCENARIOS.contains(&sc.name))
         .map(|sc| {
-            (
-                sc.name.to_string(),
-                eval::scenario_config(&args, sc, 3),
-                None,
-            )
+            if eval::CAMERA_SCENARIOS.contains(&sc.name) {
+                (
+                    format!("eval-{}", sc.name),
+                    eval::scenario_config(&camera_args, sc, 3),
+                    None,
+                )
+            } else {
+                (
+                    sc.name.to_string(),
+                    eval::scenario_config(&args, sc, 3),
+                    None,
+                )
+            }
         })
         .collect();
     let base = SimConfig {
