@@ -284,6 +284,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     let dets = &pass.dets;
     // Built at the block's first class detection (`None`: exhaustive).
     let mut bound: Option<Option<BlockBound<L>>> = None;
+    let mut cands: Vec<u16, L> = Vec::new();
     let mut i = 0;
     while i < dets.len() {
         let (cz, sz, target) = dets[i];
@@ -325,8 +326,25 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 best.fill(f32::NEG_INFINITY);
                 let bound =
                     bound.get_or_insert_with(|| BlockBound::new(xs, ys, ts, &pass.prune, map));
-                let m = bound.as_ref().map(|b| b.direction(cz, sz));
-                for (j, lm) in map.iter().enumerate() {
+                // Skips only landmarks that cannot change the term for any
+                // particle of the block (`filter::prune`'s invariant, which
+                // a change to this term must keep); `None`: all of them.
+                let lms = map.landmarks();
+                if let Some(b) = bound.as_ref() {
+                    b.candidates(b.direction(cz, sz), class, map, &pass.prune, &mut cands);
+                }
+                let n = if bound.is_some() {
+                    cands.len()
+                } else {
+                    lms.len()
+                };
+                for c in 0..n {
+                    let j = if bound.is_some() {
+                        usize::from(cands[c])
+                    } else {
+                        c
+                    };
+                    let Some(lm) = lms.get(j) else { continue };
                     let class_ll = if lm.class == class {
                         0.0
                     } else if pass.other_class_ll > f32::NEG_INFINITY {
@@ -334,14 +352,6 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     } else {
                         continue;
                     };
-                    // Skips only landmarks whose term is ≤ floor (or -inf)
-                    // for every particle of the block: `filter::prune`'s
-                    // invariant, which a change to this term must keep.
-                    if let (Some(b), Some(m)) = (bound.as_ref(), m) {
-                        if !b.keeps(j, m, lm.class == class) {
-                            continue;
-                        }
-                    }
                     for k in 0..len {
                         let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                         let ux = cs[k] * cz - sn[k] * sz;

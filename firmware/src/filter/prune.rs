@@ -46,15 +46,16 @@
 
 use super::lanes::BLOCK;
 use crate::geometry::wrap;
-use crate::map::Map;
+use crate::map::{Class, Map};
 use crate::math::{self, kernel, PI};
+use heapless::Vec;
 
-/// Safety margin of the angular bound, radians (0.29°): f32 rounding of
+/// Safety margin of the angular bound, radians (0.057°): f32 rounding of
 /// the per-particle terms (positions, the heading's `sin_cos`, the
 /// detection's rotation) moves an innovation angle by well under 1e-3 rad
 /// where the bound can prune (the landmark at least `1e-3 · |coordinates|`
 /// from the block); the term reaches the floor at about 8°.
-pub(super) const MARGIN_RAD: f32 = 5e-3;
+pub(super) const MARGIN_RAD: f32 = 1e-3;
 
 /// Largest heading half-spread plus margin a block may have to prune
 /// (π/4): with `asin(ρ/D) ≤ π/4` and `e_min ≤ π/2` the angles stay below
@@ -86,6 +87,13 @@ pub(super) struct Levels {
     pub(super) fov: Option<(f32, f32)>,
     /// The field of view's half-angle.
     pub(super) fov_half: f32,
+    /// The pass's `1 / (2σ²)` and `other_class_ll`, for the dominance
+    /// bound ([`BlockBound::candidates`]).
+    pub(super) inv2var: f32,
+    pub(super) other_class_ll: f32,
+    /// Whether the dominance bound applies: the floor bound is on and the
+    /// view is all round (every particle sees every landmark).
+    pub(super) dominance: bool,
 }
 
 impl Levels {
@@ -96,6 +104,9 @@ impl Levels {
         other: Level::Keep,
         fov: None,
         fov_half: PI,
+        inv2var: 0.0,
+        other_class_ll: f32::NEG_INFINITY,
+        dominance: false,
     };
 
     /// The levels for a pass with these settings. The innovation bound is
@@ -124,6 +135,9 @@ impl Levels {
             fov: (fov_half.is_finite() && fov_half >= 0.0 && fov_half < PI)
                 .then(|| (math::cos(fov_half), math::sin(fov_half))),
             fov_half,
+            inv2var,
+            other_class_ll,
+            dominance: on && fov_half >= PI,
         }
     }
 
@@ -132,6 +146,10 @@ impl Levels {
         self.same == Level::Keep && self.other == Level::Keep && self.fov.is_none()
     }
 }
+
+/// Slack of the dominance bound's sines (and, relatively, of its upper
+/// bound on the squared innovation).
+const DOM_SLACK: f32 = 1e-4;
 
 /// Slack of the cosine thresholds: the direction's unit vector from a
 /// two-step inverse square root (relative error below 1e-5) and the
@@ -160,6 +178,10 @@ struct Bound {
     /// (`-inf`: always kept, `+inf`: never).
     same: f32,
     other: f32,
+    /// A lower bound on `cos T` and an upper bound on `sin T`, `T =
+    /// asin(ρ/D) + ht + margin` (both 0: no geometry, no dominance).
+    cos_t: f32,
+    sin_t: f32,
 }
 
 impl Bound {
@@ -168,6 +190,8 @@ impl Bound {
         dy: 0.0,
         same: f32::NEG_INFINITY,
         other: f32::NEG_INFINITY,
+        cos_t: 0.0,
+        sin_t: 0.0,
     };
 }
 
@@ -288,6 +312,8 @@ impl<const L: usize> BlockBound<L> {
                     };
                     bound.dx = dx * inv_d;
                     bound.dy = dy * inv_d;
+                    bound.cos_t = c_low * cb - s * sb;
+                    bound.sin_t = s * cb + sb;
                     if let Some(a) = a_same {
                         bound.same = thr(a);
                     }
@@ -322,7 +348,7 @@ impl<const L: usize> BlockBound<L> {
     /// Whether landmark `j` (its index in the map) may change the term of
     /// a detection with the centre direction `m` (from [`Self::direction`]);
     /// `same`: it has the detection's class.
-    #[inline]
+    #[cfg(test)]
     pub(super) fn keeps(&self, j: usize, m: (f32, f32), same: bool) -> bool {
         match self.lms.get(j) {
             Some(b) => {
@@ -330,6 +356,72 @@ impl<const L: usize> BlockBound<L> {
                 !(m.0 * b.dx + m.1 * b.dy < thr)
             }
             None => true,
+        }
+    }
+
+    /// The landmarks (indices in map order) that may change the term of
+    /// a class detection of `class` with the centre direction `m`, into
+    /// `out`: those [`Self::keeps`] keeps, less those *dominated* for
+    /// every particle of the block (with the view all round): when some
+    /// landmark's term is at least `B` for every particle, one whose term
+    /// is below `B` for every particle never wins the best match. Both
+    /// from the same angular bound (sines and cosines of the centre's
+    /// angle `θ` to the landmark, `θ ± T`), with a slack of 1e-4 on every
+    /// sine, far above the f32 rounding of the per-particle terms.
+    pub(super) fn candidates(
+        &self,
+        m: (f32, f32),
+        class: Class,
+        map: &Map<L>,
+        levels: &Levels,
+        out: &mut Vec<u16, L>,
+    ) {
+        out.clear();
+        let mut upper = [0.0f32; L];
+        let other_on = levels.other_class_ll > f32::NEG_INFINITY;
+        let mut floor_b = f32::NEG_INFINITY;
+        for (j, lm) in map.iter().enumerate().take(L) {
+            let same = lm.class == class;
+            let class_ll = if same {
+                0.0
+            } else if other_on {
+                levels.other_class_ll
+            } else {
+                continue;
+            };
+            let Some(b) = self.lms.get(j) else { continue };
+            let c = m.0 * b.dx + m.1 * b.dy;
+            if c < if same { b.same } else { b.other } {
+                continue;
+            }
+            let mut u = class_ll;
+            if levels.dominance && b.cos_t > 0.0 && c > 0.0 {
+                let sn = math::abs(m.0 * b.dy - m.1 * b.dx);
+                // |e| ≥ θ − T: the term at most `u`.
+                let s_lo = sn * b.cos_t - c * b.sin_t - DOM_SLACK;
+                if s_lo > 0.0 {
+                    u = class_ll - levels.inv2var * (s_lo * s_lo);
+                }
+                // |e| ≤ θ + T < π/2: the term at least `l`.
+                if c * b.cos_t - sn * b.sin_t > DOM_SLACK {
+                    let s_hi = sn + c * b.sin_t + DOM_SLACK;
+                    let l = class_ll - levels.inv2var * (s_hi * s_hi * (1.0 + DOM_SLACK));
+                    floor_b = if l > floor_b { l } else { floor_b };
+                }
+            }
+            if let Some(slot) = upper.get_mut(out.len()) {
+                *slot = u;
+            }
+            // Cannot overflow: at most one entry a landmark, `L` of them.
+            let _ = out.push(j as u16);
+        }
+        if floor_b > f32::NEG_INFINITY {
+            let mut k = 0;
+            out.retain(|_| {
+                let keep = !(upper.get(k).copied().unwrap_or(f32::INFINITY) < floor_b);
+                k += 1;
+                keep
+            });
         }
     }
 }
