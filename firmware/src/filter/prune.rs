@@ -377,7 +377,8 @@ impl<const L: usize> BlockBound<L> {
         out: &mut Vec<u16, L>,
     ) {
         out.clear();
-        let mut upper = [0.0f32; L];
+        // Each kept landmark's upper bound on its term, by position in `out`.
+        let mut upper: Vec<f32, L> = Vec::new();
         let other_on = levels.other_class_ll > f32::NEG_INFINITY;
         let mut floor_b = f32::NEG_INFINITY;
         for (j, lm) in map.iter().enumerate().take(L) {
@@ -409,10 +410,8 @@ impl<const L: usize> BlockBound<L> {
                     floor_b = if l > floor_b { l } else { floor_b };
                 }
             }
-            if let Some(slot) = upper.get_mut(out.len()) {
-                *slot = u;
-            }
             // Cannot overflow: at most one entry a landmark, `L` of them.
+            let _ = upper.push(u);
             let _ = out.push(j as u16);
         }
         if floor_b > f32::NEG_INFINITY {
