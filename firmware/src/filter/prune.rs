@@ -132,7 +132,8 @@ impl Levels {
         Levels {
             same: level(0.0),
             other: level(other_class_ll),
-            fov: (fov_half.is_finite() && fov_half >= 0.0 && fov_half < PI)
+            fov: (0.0..PI)
+                .contains(&fov_half)
                 .then(|| (math::cos(fov_half), math::sin(fov_half))),
             fov_half,
             inv2var,
@@ -353,7 +354,8 @@ impl<const L: usize> BlockBound<L> {
         match self.lms.get(j) {
             Some(b) => {
                 let thr = if same { b.same } else { b.other };
-                !(m.0 * b.dx + m.1 * b.dy < thr)
+                let dot = m.0 * b.dx + m.1 * b.dy;
+                dot >= thr || dot.is_nan()
             }
             None => true,
         }
@@ -417,7 +419,8 @@ impl<const L: usize> BlockBound<L> {
         if floor_b > f32::NEG_INFINITY {
             let mut k = 0;
             out.retain(|_| {
-                let keep = !(upper.get(k).copied().unwrap_or(f32::INFINITY) < floor_b);
+                let u = upper.get(k).copied().unwrap_or(f32::INFINITY);
+                let keep = u >= floor_b || u.is_nan();
                 k += 1;
                 keep
             });
@@ -503,10 +506,12 @@ mod tests {
                 uniform_in(&mut r, -3.1, 3.1),
             );
             let half = [PI, 0.785, 0.52, 2.0][trial % 4];
-            let mut config = FilterConfig::default();
-            config.fov_half_rad = half;
-            config.class_confusion = [0.0, 0.1, 0.3][trial % 3];
-            config.outlier_prob = [0.02, 0.2, 0.001][trial % 3];
+            let config = FilterConfig {
+                fov_half_rad: half,
+                class_confusion: [0.0, 0.1, 0.3][trial % 3],
+                outlier_prob: [0.02, 0.2, 0.001][trial % 3],
+                ..FilterConfig::default()
+            };
             let dets = detections(&mut r, &map, truth, half);
             let mut report = UpdateReport::default();
             let assoc = associate(&dets, &map, &mut report);
