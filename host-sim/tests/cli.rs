@@ -53,6 +53,7 @@ fn a_random_run_writes_every_output() {
         "final_position_error_m",
         "final_heading_error_deg",
         "mean_step_us",
+        "filter_us_per_step",
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
     }

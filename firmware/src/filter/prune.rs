@@ -214,7 +214,8 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> Option<Self> {
-        if levels.is_off() {
+        // Candidates are `u16` indices (a map's ids are `u16` too).
+        if levels.is_off() || L > usize::from(u16::MAX) {
             return None;
         }
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);

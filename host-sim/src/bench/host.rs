@@ -327,3 +327,52 @@ pub fn host_memory() -> HostMemory {
         hil_node_16384_256_1024: std::mem::size_of::<HilNode<16_384, 256, 1024>>(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bench: BenchArgs,
+    }
+
+    fn args(extra: &[&str]) -> BenchArgs {
+        let mut v = vec!["bench"];
+        v.extend_from_slice(extra);
+        Cli::parse_from(v).bench
+    }
+
+    #[test]
+    fn the_run_workload_times_the_filter_of_a_global_start() {
+        let a = args(&[
+            "--particles",
+            "200",
+            "--workload",
+            "run",
+            "--correspondence",
+            "class",
+        ]);
+        let run = run_workload(&a, 6).unwrap();
+        assert_eq!(run.totals.steps, 6);
+        assert!(run.totals.update > 0, "the filter was not timed");
+        assert!(run.detections > 1.0);
+    }
+
+    #[test]
+    fn sensing_arguments_are_checked() {
+        assert!(args(&["--class-confusion", "0.1"]).sensing().is_err());
+        assert!(
+            args(&["--correspondence", "class", "--class-confusion", "1.0"])
+                .sensing()
+                .is_err()
+        );
+        assert!(args(&["--fov-deg", "0"]).sensing().is_err());
+        let s = args(&["--correspondence", "class", "--fov-deg", "90"])
+            .sensing()
+            .unwrap();
+        assert!(s.class_only && (s.fov_half_rad - core::f32::consts::FRAC_PI_4).abs() < 1e-6);
+    }
+}
