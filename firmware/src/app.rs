@@ -59,7 +59,7 @@ use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 
 mod drive;
-pub use drive::{guard, DriveMode, SCAN_TURN_RATE_RPS};
+pub use drive::{guard, DriveMode, LOOK_DONE_SPREAD_M, LOOK_SPREAD_M, SCAN_TURN_RATE_RPS};
 
 /// How the filter starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -314,6 +314,12 @@ pub struct App<const N: usize, const L: usize, const W: usize> {
     /// update left the filter not localised (held through steps without
     /// detections).
     scanning: bool,
+    /// Whether the detections of a step have been class-only in a view
+    /// narrower than all round (a camera robot), since the last reset.
+    camera_view: bool,
+    /// Whether a localised camera robot is looking around because its
+    /// cloud spread ([`drive::LOOK_SPREAD_M`]).
+    looking: bool,
 }
 
 impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
@@ -354,6 +360,8 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             steps: 0,
             ready: false,
             scanning: false,
+            camera_view: false,
+            looking: false,
         }
     }
 
@@ -428,6 +436,8 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
         self.driver.set_plan(plan);
         self.steps = 0;
         self.scanning = false;
+        self.camera_view = false;
+        self.looking = false;
         self.ready = true;
         Ok(())
     }

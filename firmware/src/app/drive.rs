@@ -1,6 +1,7 @@
 //! What the driving part of a step does: follow the plan, scan in place
-//! while a camera robot is lost, or turn back when the next step would take
-//! the estimate's cloud off the map (the motion guard).
+//! while a camera robot is lost or its cloud has spread (it looks around
+//! for landmarks before it drives on dead reckoning), or turn back when the
+//! next step would take the estimate's cloud off the map (the motion guard).
 
 use super::App;
 use crate::driver::{Plan, Progress};
@@ -13,6 +14,16 @@ use crate::model::{BodyCommand, Pose};
 /// guard's turn back toward the map, rad/s (before the robot's limits).
 pub const SCAN_TURN_RATE_RPS: f32 = 1.5;
 
+/// A camera robot whose estimate's position spread (`√(σx² + σy²)`)
+/// reaches this, metres, stops and scans until it is below
+/// [`LOOK_DONE_SPREAD_M`]: with a narrow view the robot can drive for many
+/// steps with no landmark in view, and dead reckoning alone soon drifts
+/// past a metre; turning finds landmarks in a few steps.
+pub const LOOK_SPREAD_M: f32 = 0.35;
+
+/// The spread under which a look-around ends, metres.
+pub const LOOK_DONE_SPREAD_M: f32 = 0.2;
+
 /// What the driving part of a step did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -23,7 +34,9 @@ pub enum DriveMode {
     #[default]
     Tracking,
     /// Turning in place to localise: a camera (colours, no ids, a view
-    /// narrower than all round) whose filter is not localised (code 1).
+    /// narrower than all round) whose filter is not localised, or whose
+    /// cloud has spread to [`LOOK_SPREAD_M`] (until it is back under
+    /// [`LOOK_DONE_SPREAD_M`]) (code 1).
     Scanning,
     /// The motion guard turned the robot back toward the map's centre:
     /// the commanded motion would have taken the estimate, grown by the
@@ -85,13 +98,26 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             && !self.detections.is_empty()
             && self.detections.iter().all(|d| d.landmark_id.is_none())
         {
+            self.camera_view = true;
             self.scanning = !localised;
+        }
+        // A localised camera robot whose cloud spread (no landmark in view
+        // for a while) looks around before it drives on.
+        let spread = estimate.position_sigma();
+        if self.camera_view && localised {
+            if spread >= LOOK_SPREAD_M {
+                self.looking = true;
+            } else if spread < LOOK_DONE_SPREAD_M {
+                self.looking = false;
+            }
+        } else {
+            self.looking = false;
         }
         let planned = self.driver.command(pose, dt_s);
         if self.driver.progress() == Progress::Done {
             return (self.config.robot.limit(planned), DriveMode::Holding);
         }
-        if closed_loop && self.scanning {
+        if closed_loop && (self.scanning || self.looking) {
             let scan = BodyCommand {
                 speed_mps: 0.0,
                 turn_rate_rps: SCAN_TURN_RATE_RPS,
