@@ -86,3 +86,81 @@ fn set_up_builds_the_map_and_restart_refuses_an_empty_one() {
     app.map_mut().reset(Bounds::square(5.0)).unwrap();
     assert_eq!(app.restart(Plan::Idle), Err(ConfigError::EmptyMap));
 }
+
+/// A world that stands still and reports the same detections every step.
+struct Seen(Detections);
+
+impl crate::hal::ErrorType for Seen {
+    type Error = core::convert::Infallible;
+}
+
+impl crate::hal::WheelEncoders for Seen {
+    fn read_counts(&mut self) -> Result<crate::hal::EncoderCounts, Self::Error> {
+        Ok(crate::hal::EncoderCounts::default())
+    }
+}
+
+impl BearingSensor for Seen {
+    fn read_detections(&mut self, out: &mut Detections) -> Result<(), Self::Error> {
+        out.clone_from(&self.0);
+        Ok(())
+    }
+}
+
+impl Motors for Seen {
+    fn set_wheel_speeds(&mut self, _: WheelSpeeds) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// The first step's drive mode of a robot at the origin facing +x, its
+/// cloud drawn with position σ `sigma` per axis, that sees a red landmark
+/// dead ahead (as a colour when `colour`, else by its id) in a 90° view.
+fn first_mode(sigma: f32, colour: bool) -> DriveMode {
+    use crate::hal::Detection;
+    use crate::map::Class;
+    let mut config = AppConfig {
+        particles: 200,
+        init: InitMode::Around {
+            pose: Pose::ORIGIN,
+            sigma: [sigma, sigma, 0.01],
+        },
+        ..AppConfig::default()
+    };
+    config.filter.fov_half_rad = 0.25 * PI_F;
+    let mut app: App<200, 4, 4> = App::unconfigured(Bounds::square(20.0));
+    let lms = [
+        Landmark::new(0, 8.0, 0.0, Class::Red),
+        Landmark::new(1, -8.0, 5.0, Class::Blue),
+    ];
+    let plan = Plan::Waypoints([(10.0, 10.0)].into_iter().collect());
+    app.set_up(config, Bounds::square(20.0), &lms, plan)
+        .unwrap();
+    let det = if colour {
+        Detection::by_class(0.0, Class::Red)
+    } else {
+        Detection::with_id(0.0, Class::Red, 0)
+    };
+    let mut world = Seen([det].into_iter().collect());
+    let out = app
+        .step(
+            0.1,
+            &mut Seen(Detections::new()),
+            &mut world,
+            &mut Seen(Detections::new()),
+        )
+        .unwrap();
+    assert!(out.localised);
+    out.drive_mode
+}
+
+#[test]
+fn a_camera_robot_whose_cloud_spread_looks_around() {
+    // Tight: it drives on.
+    assert_eq!(first_mode(0.05, true), DriveMode::Tracking);
+    // Localised, but spread past LOOK_SPREAD_M: it scans where it stands.
+    let wide = LOOK_SPREAD_M; // per axis: √2 × this in all
+    assert_eq!(first_mode(wide, true), DriveMode::Scanning);
+    // With ids the robot is no camera: it drives on, however wide.
+    assert_eq!(first_mode(wide, false), DriveMode::Tracking);
+}
