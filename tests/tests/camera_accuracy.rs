@@ -51,8 +51,9 @@ struct Thresholds {
 }
 
 /// Issue 17's targets (see above). Not met yet: the filter's covariance is
-/// too tight (53–84 % of converged steps inside the 99 % ellipse on these
-/// seeds) and camera-90-noisy is confidently wrong in 1.4 % of its steps.
+/// too tight (56–85 % of converged steps inside the 99 % ellipse on these
+/// seeds); the other targets are met here (every run right by step 300, at
+/// most 0.18 % confidently-wrong steps, no run off the map).
 const TARGETS: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 0.95,
@@ -62,18 +63,21 @@ const TARGETS: Thresholds = Thresholds {
 };
 
 /// What the camera filter achieves today on these seeds, less a margin: a
-/// floor that fails on any change that loses ground. Today: every scenario
-/// 9 or 10 of 10 right by step 300 (58 of 60 pooled), at most 1.39 %
-/// confidently-wrong steps (camera-90-noisy), no run off the map, at least
-/// 52.7 % of converged steps inside the ellipse (camera-90-noisy; the
-/// others 76–84 %). Before the camera filter the same seeds gave 0–9 of 10
-/// right, 7–79 % confidently wrong and 1–7 runs off the map.
+/// floor that fails on any change that loses ground. Today (with the
+/// look-around of `firmware::app::drive`): every scenario 10 of 10 right by
+/// step 300, at most 0.18 % confidently-wrong steps (camera-120-noisy;
+/// camera-90-noisy 0.16 %, the clean ones 0 %), no run off the map, at
+/// least 55.6 % of converged steps inside the ellipse (camera-90-noisy; the
+/// others 64–85 %). Before the look-around: 9 or 10 of 10 right (58 of 60
+/// pooled), up to 1.39 % confidently wrong, 52.7 % inside at the least;
+/// before the camera filter: 0–9 of 10 right, 7–79 % confidently wrong and
+/// 1–7 runs off the map.
 const FLOOR: Thresholds = Thresholds {
-    right_per_scenario: 0.9,
-    right_pooled: 0.95,
-    confidently_wrong_max: 0.02,
+    right_per_scenario: 1.0,
+    right_pooled: 1.0,
+    confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.45,
+    consistent_min: 0.5,
 };
 
 fn camera_stats() -> Vec<ScenarioStats> {
