@@ -463,6 +463,7 @@ mod tests {
                    clock: intervals=1000 ticks=400\n\
                    prim: name=atan2 calls=1000 ticks=2512 empty_ticks=401\n\
                    case: particles=100 detections=1 warmup=20 steps=200 predict=1000 update=2000 estimate=3000 resampled=16 staged=0 reinitialised=0 position_error_mm=158\n\
+                   case: particles=100 detections=1 correspondence=class class_confusion_pct=10 warmup=20 steps=200 predict=1 update=2 estimate=3 resampled=0 staged=0 reinitialised=0 position_error_mm=1\n\
                    done\n";
         let r = QemuReport::parse(out).unwrap();
         assert_eq!(r.math, MathBackend::Libm);
@@ -476,6 +477,13 @@ mod tests {
                 .abs()
                 < 1e-9
         );
+        // The colour-only case is its own, named by its sensing.
+        let class = r
+            .case_with(100, 1, BenchCorrespondence::Class, 0.1)
+            .unwrap();
+        assert_eq!(class.totals.update, 2);
+        assert_eq!(class.metric_suffix(), "_class_c10");
+        assert_eq!(c.metric_suffix(), "");
         assert!(QemuReport::parse("bench: math=libm instructions_per_tick=40\n").is_err());
     }
 }
