@@ -361,7 +361,10 @@ fn replay(
     let original = dir.join("trace.csv");
     let verdict = match std::fs::read_to_string(&original) {
         Ok(orig) => {
-            let mine = output::trace_csv(&result.record);
+            let mine = output::trace_csv_with_bound(
+                &result.record,
+                &host_sim::pcrb::of_run(&result.record, cfg),
+            );
             if orig == mine {
                 format!("trace.csv identical to {}", original.display())
             } else {

@@ -2,6 +2,7 @@
 //! `summary.json` and the figures.
 
 use crate::config::SimConfig;
+use crate::pcrb::{self, Bound};
 use crate::record::RunRecord;
 use firmware::app::DriveMode;
 use serde::Serialize;
@@ -37,6 +38,24 @@ pub struct Summary {
     pub position_rmse_m: Option<f64>,
     /// Heading RMSE from `converged_step` on, degrees.
     pub heading_rmse_deg: Option<f64>,
+    /// The first step of the fixed window the `*_all` numbers take
+    /// ([`pcrb::Against`]): step 100, or 100 steps after a kidnapping.
+    pub bound_from_step: u32,
+    /// Position RMSE over every step of the window, converged or not,
+    /// metres (null if the run is shorter).
+    pub position_rmse_all_m: Option<f64>,
+    /// The posterior Cramér–Rao bound's position RMS over the same steps,
+    /// metres.
+    pub pcrb_position_all_m: Option<f64>,
+    /// `position_rmse_all_m / pcrb_position_all_m` (1 is the best any
+    /// estimator can do).
+    pub position_ratio_all: Option<f64>,
+    /// Heading RMSE over the window, degrees.
+    pub heading_rmse_all_deg: Option<f64>,
+    /// The bound's heading RMS over the window, degrees.
+    pub pcrb_heading_all_deg: Option<f64>,
+    /// `heading_rmse_all_deg / pcrb_heading_all_deg`.
+    pub heading_ratio_all: Option<f64>,
     /// Position error at the last step, metres.
     pub final_position_error_m: f64,
     /// Heading error at the last step, degrees.
@@ -90,6 +109,9 @@ impl Summary {
             (tail.iter().map(|s| f(s).powi(2)).sum::<f64>() / tail.len() as f64).sqrt()
         };
         let last = steps.last();
+        let bound = pcrb::of_run(rec, cfg);
+        let against = pcrb::Against::of(rec, &bound, pcrb::Against::from_step(cfg.kidnap_at));
+        let some = |v: f64| (against.steps > 0).then_some(v);
         Summary {
             mode: rec.mode.clone(),
             seed: rec.seed,
@@ -103,6 +125,13 @@ impl Summary {
             position_rmse_m: converged_idx.map(|i| rmse(i, &|s| f64::from(s.position_error_m))),
             heading_rmse_deg: converged_idx
                 .map(|i| rmse(i, &|s| f64::from(s.heading_error_rad).to_degrees())),
+            bound_from_step: against.from_step,
+            position_rmse_all_m: some(against.position_rmse_m),
+            pcrb_position_all_m: some(against.pcrb_position_m),
+            position_ratio_all: some(against.position_ratio()),
+            heading_rmse_all_deg: some(against.heading_rmse_deg),
+            pcrb_heading_all_deg: some(against.pcrb_heading_deg),
+            heading_ratio_all: some(against.heading_ratio()),
             final_position_error_m: last.map_or(f64::NAN, |s| f64::from(s.position_error_m)),
             final_heading_error_deg: last
                 .map_or(f64::NAN, |s| f64::from(s.heading_error_rad).to_degrees()),
@@ -154,13 +183,30 @@ impl Summary {
 /// The trace CSV: one row per step. Floats are written in Rust's shortest
 /// round-trip form, so identical runs give identical bytes.
 pub fn trace_csv(rec: &RunRecord) -> String {
+    trace_rows(rec, None)
+}
+
+/// The trace CSV with the posterior Cramér–Rao bound of each step
+/// (`bound`, one per step: [`pcrb::of_run`]) in two more columns,
+/// `pcrb_position_m` and `pcrb_heading_deg`, so the run's error can be
+/// judged against it step by step: the `trace.csv` a run writes.
+pub fn trace_csv_with_bound(rec: &RunRecord, bound: &[Bound]) -> String {
+    trace_rows(rec, Some(bound))
+}
+
+fn trace_rows(rec: &RunRecord, bound: Option<&[Bound]>) -> String {
     let mut s = String::from(
         "step,t_s,true_x,true_y,true_theta,odom_x,odom_y,odom_theta,est_x,est_y,est_theta,\
          position_error_m,heading_error_deg,n_eff,detections,est_sigma_x,est_sigma_y,\
-         est_sigma_theta,stages,resampled,answered,localised,drive_mode,est_cov_xy\n",
+         est_sigma_theta,stages,resampled,answered,localised,drive_mode,est_cov_xy",
     );
-    for r in &rec.steps {
-        let _ = writeln!(
+    s.push_str(if bound.is_some() {
+        ",pcrb_position_m,pcrb_heading_deg\n"
+    } else {
+        "\n"
+    });
+    for (i, r) in rec.steps.iter().enumerate() {
+        let _ = write!(
             s,
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.step,
@@ -188,6 +234,16 @@ pub fn trace_csv(rec: &RunRecord) -> String {
             r.drive_mode.map_or("none", DriveMode::name),
             r.cov[1],
         );
+        if let Some(bound) = bound {
+            let b = bound.get(i);
+            let _ = write!(
+                s,
+                ",{},{}",
+                b.map_or(f32::NAN, |b| b.position_m() as f32),
+                b.map_or(f32::NAN, |b| b.heading_rad().to_degrees() as f32),
+            );
+        }
+        s.push('\n');
     }
     s
 }
@@ -218,7 +274,10 @@ pub fn write_all(
         written.push(p);
         Ok(())
     };
-    put("trace.csv", &trace_csv(rec))?;
+    put(
+        "trace.csv",
+        &trace_csv_with_bound(rec, &pcrb::of_run(rec, cfg)),
+    )?;
     put("map.csv", &map_csv(rec))?;
     put(
         "config.toml",

@@ -342,6 +342,87 @@ pub fn of_run(rec: &RunRecord, cfg: &SimConfig) -> Vec<Bound> {
     PcrbModel::of(cfg).bound(&rec.landmarks, &truth, &resets)
 }
 
+/// The first step the [`Against`] comparison counts: a fixed step, the
+/// same for every run, so no run chooses its own window.
+pub const AGAINST_FROM_STEP: u32 = 100;
+
+/// A run's errors against its bound over a fixed window of steps, whether
+/// or not it converged: every step from [`AGAINST_FROM_STEP`] to the end, or
+/// for a kidnapping from [`AGAINST_FROM_STEP`] steps after it. Nothing is
+/// chosen after the fact, so runs pool: a scenario's ratio is
+/// `√(mean RMSE²) / √(mean PCRB²)` over its runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Against {
+    /// The first step counted.
+    pub from_step: u32,
+    /// Steps counted (0: the run is shorter than the window's start).
+    pub steps: u32,
+    /// Position RMSE over the window, metres (NaN if a step's error is).
+    pub position_rmse_m: f64,
+    /// The bound's position RMS `√(mean(J⁻¹ₓₓ + J⁻¹ᵧᵧ))` over the window,
+    /// metres.
+    pub pcrb_position_m: f64,
+    /// Heading RMSE over the window, degrees.
+    pub heading_rmse_deg: f64,
+    /// The bound's heading RMS `√(mean J⁻¹θθ)` over the window, degrees.
+    pub pcrb_heading_deg: f64,
+}
+
+impl Against {
+    /// The first step of the window for a run kidnapped before `kidnap_at`
+    /// (or not kidnapped).
+    pub fn from_step(kidnap_at: Option<u32>) -> u32 {
+        kidnap_at.map_or(AGAINST_FROM_STEP, |k| k.saturating_add(AGAINST_FROM_STEP))
+    }
+
+    /// The comparison of the run `rec` with its bound `bound` (one per
+    /// step, [`of_run`]) from `from_step` on.
+    ///
+    /// ```
+    /// # use host_sim::pcrb::Against;
+    /// assert_eq!(Against::from_step(None), 100);
+    /// assert_eq!(Against::from_step(Some(300)), 400);
+    /// ```
+    pub fn of(rec: &RunRecord, bound: &[Bound], from_step: u32) -> Against {
+        let (mut n, mut pe, mut pb, mut he, mut hb) = (0u32, 0.0, 0.0, 0.0, 0.0);
+        for (s, b) in rec.steps.iter().zip(bound) {
+            if s.step < from_step {
+                continue;
+            }
+            n += 1;
+            pe += f64::from(s.position_error_m).powi(2);
+            he += f64::from(s.heading_error_rad).powi(2);
+            pb += b.position_m().powi(2);
+            hb += b.heading_rad().powi(2);
+        }
+        let rms = |sum: f64| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                (sum / f64::from(n)).sqrt()
+            }
+        };
+        Against {
+            from_step,
+            steps: n,
+            position_rmse_m: rms(pe),
+            pcrb_position_m: rms(pb),
+            heading_rmse_deg: rms(he).to_degrees(),
+            pcrb_heading_deg: rms(hb).to_degrees(),
+        }
+    }
+
+    /// Position RMSE over the bound's RMS.
+    pub fn position_ratio(&self) -> f64 {
+        self.position_rmse_m / self.pcrb_position_m
+    }
+
+    /// Heading RMSE over the bound's RMS.
+    pub fn heading_ratio(&self) -> f64 {
+        self.heading_rmse_deg / self.pcrb_heading_deg
+    }
+}
+
 /// `S(φ) = sin(φ/2)/(φ/2)` and its derivative `dS/dφ`.
 fn chord_factor(phi: f64) -> (f64, f64) {
     let h = 0.5 * phi;

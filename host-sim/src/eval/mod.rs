@@ -57,7 +57,7 @@ pub use figures::plot_all;
 pub use report::{csv, markdown, Machine};
 pub use run::{recovery, run_one, RunResult};
 pub use scenarios::{scenario, scenario_config, Scenario, CAMERA_SCENARIOS, SCENARIOS};
-pub use stats::{quantile, stats, KidnapStats, ScenarioStats};
+pub use stats::{quantile, stats, KidnapStats, Pooled, ScenarioStats};
 
 use rayon::prelude::*;
 use std::io::IsTerminal;

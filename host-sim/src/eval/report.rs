@@ -6,13 +6,22 @@ use super::metrics::{
 };
 use super::run::RunResult;
 use super::scenarios::Scenario;
-use super::stats::{KidnapStats, ScenarioStats};
+use super::stats::{KidnapStats, ScenarioStats, BOOTSTRAP_RESAMPLES};
 use super::RECOVERY_WITHIN_STEPS;
+use crate::pcrb::AGAINST_FROM_STEP;
 use std::fmt::Write as _;
 use std::path::Path;
 
 fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map_or_else(String::new, |v| v.to_string())
+}
+
+fn fin(v: f64) -> String {
+    if v.is_finite() {
+        v.to_string()
+    } else {
+        String::new()
+    }
 }
 
 fn share(c: Count) -> String {
@@ -31,7 +40,11 @@ fn share(c: Count) -> String {
 /// and its share of the run's steps, `consistent_steps_converged` of
 /// `steps_converged` (inside the 99 % ellipse from the converged step on) and
 /// their share, `consistent_steps_after_100` of `steps_after_100` and their
-/// share, and `off_map_steps`.
+/// share, and `off_map_steps`; then the errors against the bound over a
+/// fixed window, converged or not ([`Against`](crate::pcrb::Against)):
+/// `bound_from_step` (100, or 100 steps after a kidnapping),
+/// `position_rmse_all_m`, `pcrb_position_all_m`, `position_ratio_all` and
+/// the heading triple.
 pub fn csv(results: &[RunResult]) -> String {
     let mut s = String::from(
         "scenario,seed,steps,converged_step,position_rmse_m,pcrb_position_m,position_ratio,\
@@ -40,13 +53,15 @@ pub fn csv(results: &[RunResult]) -> String {
          mean_detections,mean_step_us,tempered_steps,resampled_steps,\
          converged_right,confidently_wrong_steps,confidently_wrong_share,\
          consistent_steps_converged,steps_converged,consistent_share_converged,\
-         consistent_steps_after_100,steps_after_100,consistent_share_after_100,off_map_steps\n",
+         consistent_steps_after_100,steps_after_100,consistent_share_after_100,off_map_steps,\
+         bound_from_step,position_rmse_all_m,pcrb_position_all_m,position_ratio_all,\
+         heading_rmse_all_deg,pcrb_heading_all_deg,heading_ratio_all\n",
     );
     for r in results {
         let m = &r.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.scenario,
             r.seed,
             r.steps,
@@ -76,6 +91,13 @@ pub fn csv(results: &[RunResult]) -> String {
             m.consistent_after.of,
             share(m.consistent_after),
             m.off_map_steps,
+            r.against.from_step,
+            fin(r.against.position_rmse_m),
+            fin(r.against.pcrb_position_m),
+            fin(r.against.position_ratio()),
+            fin(r.against.heading_rmse_deg),
+            fin(r.against.pcrb_heading_deg),
+            fin(r.against.heading_ratio()),
         );
     }
     s
@@ -200,6 +222,7 @@ pub fn markdown(
          below 1 m to the end (for `kidnap` the converged step is that step, so its \
          convergence columns measure the recovery). See docs/ACCURACY.md.\n\n",
     );
+    s.push_str(&pooled_definitions());
     s.push_str(&honesty_definitions());
     s.push_str(&failures(all));
     s.push_str("\n## Scenarios\n\n");
@@ -223,7 +246,20 @@ fn join(seeds: &[u64]) -> String {
 
 // ---------------------------------------------------------------------------
 
-/// What the columns of the second table mean, as a paragraph.
+/// What the pooled table's columns mean, as a paragraph.
+pub fn pooled_definitions() -> String {
+    format!(
+        "Pooled (the second table): every run counts, converged or not, over the same fixed \
+         window of steps — from step {AGAINST_FROM_STEP} to the end, for a kidnapping from \
+         {AGAINST_FROM_STEP} steps after it; per run the RMSE and the bound's RMS over that \
+         window, and per scenario the ratio √(mean RMSE²) / √(mean PCRB²) over its runs (the \
+         squared errors pooled), with a bootstrap 90 % interval over the seeds (percentiles 5 and \
+         95 of {BOOTSTRAP_RESAMPLES} resamples of the runs). Nothing is chosen after the fact, so \
+         a run that never converged weighs by its squared error.\n\n"
+    )
+}
+
+/// What the columns of the third table mean, as a paragraph.
 pub fn honesty_definitions() -> String {
     format!(
         "Right by step {RIGHT_WITHIN_STEPS}: runs whose position error stays below 1 m from a step \
@@ -265,6 +301,31 @@ pub fn tables(all: &[ScenarioStats]) -> String {
             num(st.heading_rmse_deg, 3),
             num(st.pcrb_heading_deg, 3),
             num(st.heading_ratio(), 2),
+        );
+    }
+    let _ = write!(
+        s,
+        "\n| scenario | runs | window from step | pos RMSE (m) | pos PCRB (m) | pooled ratio | 90 % interval | hdg RMSE (°) | hdg PCRB (°) | pooled ratio | 90 % interval |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    );
+    for st in all {
+        let (p, h) = (&st.pooled_position, &st.pooled_heading);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {}–{} | {} | {} | {} | {}–{} |",
+            st.name,
+            st.runs,
+            st.window_from_step,
+            num(p.rmse, 3),
+            num(p.pcrb, 3),
+            num(p.ratio(), 2),
+            num(p.lo, 2),
+            num(p.hi, 2),
+            num(h.rmse, 3),
+            num(h.pcrb, 3),
+            num(h.ratio(), 2),
+            num(h.lo, 2),
+            num(h.hi, 2),
         );
     }
     let _ = write!(

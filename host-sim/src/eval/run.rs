@@ -26,6 +26,9 @@ pub struct RunResult {
     pub pcrb_position_m: Option<f64>,
     /// The bound's heading RMS over the same steps, degrees.
     pub pcrb_heading_deg: Option<f64>,
+    /// Errors against the bound over the fixed window (step 100 to the end,
+    /// or from 100 steps after a kidnapping), converged or not.
+    pub against: pcrb::Against,
     /// Position error at the last step, metres.
     pub final_position_error_m: f64,
     /// Heading error at the last step, degrees.
@@ -108,6 +111,7 @@ pub fn run_one(args: &EvalArgs, sc: &'static Scenario, seed: u64) -> Result<RunR
         heading_rmse_deg: summary.heading_rmse_deg,
         pcrb_position_m,
         pcrb_heading_deg,
+        against: pcrb::Against::of(&rec, &bound, pcrb::Against::from_step(cfg.kidnap_at)),
         final_position_error_m: summary.final_position_error_m,
         final_heading_error_deg: summary.final_heading_error_deg,
         final_pcrb_position_m: bound.last().map_or(f64::NAN, |b| b.position_m()),

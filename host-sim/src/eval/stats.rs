@@ -5,6 +5,96 @@
 use super::metrics::Count;
 use super::run::RunResult;
 use super::RECOVERY_WITHIN_STEPS;
+use rand_core::{Rng, SeedableRng};
+use rand_xorshift::XorShiftRng;
+
+/// Bootstrap resamples of the seeds behind a [`Pooled`] interval.
+pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+
+/// The seed of the bootstrap's generator: fixed, so a report is
+/// reproducible.
+pub const BOOTSTRAP_SEED: u64 = 0x0b00_7578_a9;
+
+/// A scenario's RMS-pooled ratio of error to bound over its runs,
+/// `√(mean RMSE²) / √(mean PCRB²)` (each run's RMSE and PCRB over the same
+/// fixed window, every run counted), with a bootstrap 90 % interval over
+/// the seeds (percentiles 5 and 95 of [`BOOTSTRAP_RESAMPLES`] resamples of
+/// the runs with replacement).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pooled {
+    /// `√(mean RMSE²)` over the runs.
+    pub rmse: f64,
+    /// `√(mean PCRB²)` over the same runs.
+    pub pcrb: f64,
+    /// Lower end of the 90 % interval of the ratio.
+    pub lo: f64,
+    /// Upper end of the 90 % interval of the ratio.
+    pub hi: f64,
+}
+
+impl Pooled {
+    /// NaN all round: no run had a step in the window.
+    pub const NONE: Pooled = Pooled {
+        rmse: f64::NAN,
+        pcrb: f64::NAN,
+        lo: f64::NAN,
+        hi: f64::NAN,
+    };
+
+    /// `rmse / pcrb`.
+    pub fn ratio(&self) -> f64 {
+        self.rmse / self.pcrb
+    }
+
+    /// Pools `(rmse, pcrb)` pairs, one a run; runs whose window is empty
+    /// (NaN) are left out. A NaN RMSE of a run with a window (a NaN
+    /// estimate) makes the ratio NaN: it is not hidden.
+    ///
+    /// ```
+    /// use host_sim::eval::stats::Pooled;
+    /// let p = Pooled::of(&[(2.0, 1.0), (2.0, 1.0)]);
+    /// assert_eq!(p.ratio(), 2.0);
+    /// assert_eq!((p.lo, p.hi), (2.0, 2.0));
+    /// // √((1 + 9)/2) / √((1 + 1)/2) = √5: the bad run weighs by its square.
+    /// let p = Pooled::of(&[(1.0, 1.0), (3.0, 1.0)]);
+    /// assert!((p.ratio() - 5f64.sqrt()).abs() < 1e-12);
+    /// assert!(p.lo < p.ratio() && p.ratio() < p.hi);
+    /// ```
+    pub fn of(runs: &[(f64, f64)]) -> Pooled {
+        let runs: Vec<(f64, f64)> = runs
+            .iter()
+            .copied()
+            .filter(|(_, b)| !b.is_nan())
+            .map(|(e, b)| (e * e, b * b))
+            .collect();
+        if runs.is_empty() {
+            return Pooled::NONE;
+        }
+        let ratio = |idx: &mut dyn Iterator<Item = usize>| {
+            let (e, b) = idx.fold((0.0, 0.0), |(e, b), i| (e + runs[i].0, b + runs[i].1));
+            (e / b).sqrt()
+        };
+        let n = runs.len();
+        let mut rng = XorShiftRng::seed_from_u64(BOOTSTRAP_SEED);
+        let mut draws: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+            .map(|_| {
+                // Lemire's multiply-shift: a uniform index in 0..n.
+                let mut idx =
+                    (0..n).map(|_| ((u64::from(rng.next_u32()) * n as u64) >> 32) as usize);
+                ratio(&mut idx)
+            })
+            .collect();
+        draws.sort_by(f64::total_cmp);
+        let at = |p: f64| draws[((p * draws.len() as f64) as usize).min(draws.len() - 1)];
+        let (e, b) = runs.iter().fold((0.0, 0.0), |(e, b), r| (e + r.0, b + r.1));
+        Pooled {
+            rmse: (e / n as f64).sqrt(),
+            pcrb: (b / n as f64).sqrt(),
+            lo: at(0.05),
+            hi: at(0.95),
+        }
+    }
+}
 
 /// The nearest-rank `p`-quantile (`0 < p ≤ 1`) of values where `None` counts
 /// as larger than any number (a run that never converged); `None` when that
@@ -44,6 +134,13 @@ pub struct ScenarioStats {
     pub heading_rmse_deg: f64,
     /// Mean of the bound's heading RMS over the same runs and steps, degrees.
     pub pcrb_heading_deg: f64,
+    /// The first step of the fixed window (of the first run).
+    pub window_from_step: u32,
+    /// Position error against the bound over the fixed window, every run
+    /// ([`Pooled`]).
+    pub pooled_position: Pooled,
+    /// Heading error against the bound over the same window, every run.
+    pub pooled_heading: Pooled,
     /// Seeds that did not converge.
     pub failed_seeds: Vec<u64>,
     /// Kidnap recovery, for a scenario with a kidnapping.
@@ -154,6 +251,21 @@ pub fn stats(name: &'static str, runs: &[&RunResult]) -> ScenarioStats {
             .fold(f64::NAN, f64::max),
         heading_rmse_deg: mean(&|r| r.heading_rmse_deg),
         pcrb_heading_deg: mean(&|r| r.pcrb_heading_deg),
+        window_from_step: runs
+            .first()
+            .map_or(crate::pcrb::AGAINST_FROM_STEP, |r| r.against.from_step),
+        pooled_position: Pooled::of(
+            &runs
+                .iter()
+                .map(|r| (r.against.position_rmse_m, r.against.pcrb_position_m))
+                .collect::<Vec<_>>(),
+        ),
+        pooled_heading: Pooled::of(
+            &runs
+                .iter()
+                .map(|r| (r.against.heading_rmse_deg, r.against.pcrb_heading_deg))
+                .collect::<Vec<_>>(),
+        ),
         failed_seeds: runs
             .iter()
             .filter(|r| r.converged_step.is_none())
