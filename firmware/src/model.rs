@@ -349,12 +349,12 @@ impl Default for MotionNoise {
     /// as wide as the model in every term.
     fn default() -> Self {
         MotionNoise {
-            d_per_m: 0.02,
-            d_per_rad: 0.005,
-            rad_per_rad: 0.03,
-            rad_per_m: 0.12,
-            floor_m: 0.002,
-            floor_rad: 0.001,
+            d_per_m: 0.014,
+            d_per_rad: 0.0021,
+            rad_per_rad: 0.014,
+            rad_per_m: 0.094,
+            floor_m: 0.0002,
+            floor_rad: 0.0007,
         }
     }
 }

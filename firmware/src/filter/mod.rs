@@ -33,6 +33,15 @@
 //! step's measurements finish the job. Once the cloud has converged, the full
 //! robust update passes in one stage.
 //!
+//! ## The estimate reported
+//!
+//! While the cloud is a single narrow mode, [`ParticleFilter::estimate`]
+//! reports a Gauss–Newton (Laplace) refinement of it on each update's
+//! detections, with the last refined estimate carried through the odometry
+//! as the prior, and its covariance; otherwise the cloud's moments
+//! ([`ParticleFilter::cloud_estimate`]). The refinement module has the
+//! details.
+//!
 //! ## One pass, the same bits on every target
 //!
 //! An update that needs no progressive correction reads the particles once,
@@ -69,12 +78,14 @@ mod config;
 mod lanes;
 mod measurement;
 mod moments;
+mod refine;
 mod resample;
 mod tempering;
 
 pub use camera::Camera;
 pub use config::{FilterConfig, FilterError, Kld, Recovery, Resampler, KLD_BINS};
 pub use measurement::innovation_sq;
+pub use refine::{REFINE_BELOW_M, REFINE_BELOW_RAD};
 pub use resample::replication_counts;
 
 use crate::geometry::wrap;
@@ -165,6 +176,10 @@ pub struct ParticleFilter<const N: usize> {
     /// belief is unchanged since (resampling draws from the same belief and
     /// keeps it; moving, re-initialising or roughening drops it).
     cached: Option<Estimate>,
+    /// The refined estimate carried from update to update while the cloud
+    /// is concentrated ([`refine`](self::refine)); `None` reports the
+    /// cloud's moments.
+    track: Option<Estimate>,
     /// Whether the last update with detections was class-only with the
     /// camera terms on (the camera's lost test then judges
     /// [`Self::is_localised`]).
@@ -190,6 +205,7 @@ impl<const N: usize> ParticleFilter<N> {
             w_fast: 0.0,
             mass: 0.0,
             cached: None,
+            track: None,
             class_only: false,
         }
     }
@@ -266,6 +282,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.w_fast = 0.0;
         self.mass = n as f32;
         self.cached = None;
+        self.track = None;
         self.class_only = false;
     }
 
@@ -338,6 +355,7 @@ impl<const N: usize> ParticleFilter<N> {
         // has no serial dependency and vectorises.
         let key = rng.next_u32();
         self.cached = None;
+        self.predict_track(motion, sd, sr);
         let n = self.len;
         let (xs, ys, ths) = (&mut self.x[..n], &mut self.y[..n], &mut self.th[..n]);
         for (i, ((x, y), th)) in xs
@@ -399,6 +417,7 @@ impl<const N: usize> ParticleFilter<N> {
             report.reinitialised = true;
             report.n_eff = n;
             report.particles = self.len as u32;
+            self.track = None;
             return Ok(report);
         }
         if full_ess >= self.config.temper_ess * n || self.config.max_stages == 0 {
@@ -446,6 +465,7 @@ impl<const N: usize> ParticleFilter<N> {
             report.resampled = true;
         }
         report.particles = self.len as u32;
+        self.refine(&assoc, map, &report);
         Ok(report)
     }
 }

@@ -16,17 +16,20 @@ impl<const N: usize> ParticleFilter<N> {
         ess(&self.logw[..self.len], None, 0.0)
     }
 
-    /// The weighted mean pose (circular mean heading), covariance and
-    /// effective sample size.
+    /// The estimate the filter reports: while the cloud is concentrated the
+    /// refined one ([`Self::is_refined`]: a Gauss–Newton step on the
+    /// detections, see the refinement module), else the cloud's moments
+    /// ([`Self::cloud_estimate`]): the weighted mean pose (circular mean
+    /// heading), covariance and effective sample size.
     ///
-    /// After an update this is the estimate its weighing pass computed
+    /// The cloud's moments after an update are those its weighing pass computed
     /// (before any resampling: resampling draws from the same belief and
     /// only adds sampling noise); after anything that moves the particles
     /// it is computed afresh in one pass.
     pub fn estimate(&self) -> Estimate {
-        match self.cached {
+        match self.track {
             Some(e) => e,
-            None => self.fresh_estimate(),
+            None => self.cloud_estimate(),
         }
     }
 

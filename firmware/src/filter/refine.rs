@@ -1,0 +1,390 @@
+//! The reported estimate, refined: once the cloud is concentrated, a
+//! Gauss–Newton (Laplace) step on each update's detections, with the last
+//! refined estimate carried through the odometry as its prior.
+//!
+//! A particle cloud spends its samples on the whole belief, and between
+//! resamplings nothing but the motion noise spreads them, so its weighted
+//! mean carries a Monte Carlo error on top of the belief's own; in the
+//! default scenario that took the position error to about 1.4 times the
+//! posterior Cramér–Rao bound. Once the belief is a single narrow mode it is
+//! well described by a Gaussian, and the estimate of a Gaussian belief under
+//! bearings is a small least-squares problem: the *track* `(m, P)` is
+//!
+//! - predicted with the step's measured motion (the midpoint model the
+//!   particles use) and the configured motion noise:
+//!   `P ← F P Fᵀ + B diag(σ_d², σ_θ²) Bᵀ`;
+//! - updated by a few Gauss–Newton iterations of
+//!   `min (x − m)ᵀ P⁻¹ (x − m) + Σ eᵢ(x)² / σ²` over the step's detections
+//!   (the iterated extended Kalman update), whose Hessian inverse is the
+//!   posterior covariance reported (the Laplace approximation).
+//!
+//! Each detection is matched once per update at the prior mean: to its
+//! landmark if it carries an id, else to the same-class landmark nearest in
+//! bearing. A detection whose innovation there is beyond the point where the
+//! outlier density overtakes the Gaussian (at most 4σ) is left out, so an
+//! outlier, a confused class or a wrong match cannot pull the estimate.
+//!
+//! The cloud stays in charge. The track starts from the cloud's own moments
+//! the first step the cloud is concentrated (position σ under
+//! [`REFINE_BELOW_M`], heading σ under [`REFINE_BELOW_RAD`]); it is dropped,
+//! and the cloud's moments reported, whenever the cloud is not concentrated
+//! (a global start, a kidnapping), when particles were injected or the
+//! filter reinitialised, when fewer than half of the detections agree with
+//! it, and when it and the cloud disagree (the difference of their means
+//! outside the 99.9 % ellipse of the sum of their covariances); it restarts
+//! from the cloud at the next concentrated update. Its cost is
+//! O(detections × landmarks) per update, independent of the particle count.
+//!
+//! # Examples
+//!
+//! ```
+//! use firmware::filter::{FilterConfig, ParticleFilter};
+//! use firmware::hal::Detection;
+//! use firmware::map::{Bounds, Class, Landmark, Map};
+//! use firmware::model::Pose;
+//! use rand_core::SeedableRng;
+//!
+//! let mut map: Map<8> = Map::new(Bounds::square(20.0)).unwrap();
+//! for (i, (x, y)) in [(10.0, 0.0), (0.0, 10.0), (-10.0, 0.0), (0.0, -10.0)].iter().enumerate() {
+//!     map.push(Landmark::new(i as u16, *x, *y, Class::Red)).unwrap();
+//! }
+//! let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(3);
+//! let mut pf: ParticleFilter<500> = ParticleFilter::new(FilterConfig::default());
+//! pf.init_around(Pose::ORIGIN, [0.05, 0.05, 0.01], 500, &mut rng).unwrap();
+//! let dets: Vec<Detection> = map
+//!     .iter()
+//!     .map(|l| Detection::with_id(Pose::ORIGIN.bearing_to(l.x, l.y), l.class, l.id))
+//!     .collect();
+//! for _ in 0..3 {
+//!     pf.update(&dets, &map, &mut rng).unwrap();
+//! }
+//! assert!(pf.is_refined());
+//! let est = pf.estimate();
+//! assert!(est.pose.x.abs() < 0.05 && est.pose.y.abs() < 0.05);
+//! ```
+
+use super::measurement::{Assoc, Target};
+use super::{Estimate, ParticleFilter, UpdateReport};
+use crate::geometry::wrap;
+use crate::map::Map;
+use crate::math::{self, kernel};
+use crate::model::{Motion, Pose};
+
+/// The cloud counts as concentrated, and the estimate is refined, while its
+/// position σ `√(σx² + σy²)` is under this, metres.
+pub const REFINE_BELOW_M: f32 = 0.5;
+/// … and its heading σ under this, radians.
+pub const REFINE_BELOW_RAD: f32 = 0.1;
+/// Gauss–Newton iterations per update.
+pub const ITERATIONS: usize = 3;
+/// The track and the cloud disagree when the NEES of the difference of
+/// their means under the sum of their covariances exceeds this (χ²₃ 99.9 %).
+pub const DISAGREE_NEES: f32 = 16.27;
+/// A detection is left out when its squared innovation exceeds this many
+/// bearing variances (or where the outlier density overtakes the Gaussian,
+/// if sooner).
+pub const GATE_SIGMAS_SQ: f32 = 16.0;
+
+/// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
+/// `[xx, xy, xθ, yy, yθ, θθ]`.
+type Sym = [f32; 6];
+
+fn full(a: &Sym) -> [[f32; 3]; 3] {
+    [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]]
+}
+
+fn upper(m: &[[f32; 3]; 3]) -> Sym {
+    [
+        m[0][0],
+        0.5 * (m[0][1] + m[1][0]),
+        0.5 * (m[0][2] + m[2][0]),
+        m[1][1],
+        0.5 * (m[1][2] + m[2][1]),
+        m[2][2],
+    ]
+}
+
+/// `A S Aᵀ` for a 3×3 `A`.
+fn congruent(a: &[[f32; 3]; 3], s: &Sym) -> Sym {
+    let s = full(s);
+    let mut t = [[0.0f32; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = (a[i][0] * s[0][j] + a[i][1] * s[1][j]) + a[i][2] * s[2][j];
+        }
+    }
+    let mut out = [[0.0f32; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = (t[i][0] * a[j][0] + t[i][1] * a[j][1]) + t[i][2] * a[j][2];
+        }
+    }
+    upper(&out)
+}
+
+/// The inverse of a symmetric positive-definite matrix, by cofactors; none
+/// if it is not positive definite or not finite.
+fn inverse(a: &Sym) -> Option<Sym> {
+    let [xx, xy, xt, yy, yt, tt] = *a;
+    let c00 = yy * tt - yt * yt;
+    let c01 = xt * yt - xy * tt;
+    let c02 = xy * yt - xt * yy;
+    let det = (xx * c00 + xy * c01) + xt * c02;
+    let minor = xx * yy - xy * xy;
+    if !(xx > 0.0 && minor > 0.0 && det > 0.0 && det.is_finite()) {
+        return None;
+    }
+    let c11 = xx * tt - xt * xt;
+    let c12 = xt * xy - xx * yt;
+    let inv = 1.0 / det;
+    let out = [
+        c00 * inv,
+        c01 * inv,
+        c02 * inv,
+        c11 * inv,
+        c12 * inv,
+        minor * inv,
+    ];
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+fn mul_vec(a: &Sym, v: [f32; 3]) -> [f32; 3] {
+    [
+        (a[0] * v[0] + a[1] * v[1]) + a[2] * v[2],
+        (a[1] * v[0] + a[3] * v[1]) + a[4] * v[2],
+        (a[2] * v[0] + a[4] * v[1]) + a[5] * v[2],
+    ]
+}
+
+/// `vᵀ A⁻¹ v`, infinite when `A` is not positive definite.
+fn nees(a: &Sym, v: [f32; 3]) -> f32 {
+    match inverse(a) {
+        Some(i) => {
+            let w = mul_vec(&i, v);
+            (v[0] * w[0] + v[1] * w[1]) + v[2] * w[2]
+        }
+        None => f32::INFINITY,
+    }
+}
+
+/// `x − m` with the heading wrapped.
+fn diff(x: Pose, m: Pose) -> [f32; 3] {
+    [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
+}
+
+impl<const N: usize> ParticleFilter<N> {
+    /// Whether the estimate is the refined one (the cloud is concentrated
+    /// and the track agrees with it), rather than the cloud's moments.
+    pub fn is_refined(&self) -> bool {
+        self.track.is_some()
+    }
+
+    /// The cloud's own moments (weighted mean, circular mean heading,
+    /// covariance), whatever the refinement reports.
+    pub fn cloud_estimate(&self) -> Estimate {
+        match self.cached {
+            Some(e) => e,
+            None => self.fresh_estimate(),
+        }
+    }
+
+    /// Carries the track through a measured motion: the midpoint step the
+    /// particles take, its noise through the motion Jacobians.
+    pub(super) fn predict_track(&mut self, motion: Motion, sd: f32, sr: f32) {
+        let Some(t) = self.track else { return };
+        let (d, r) = (motion.distance_m, motion.heading_change_rad);
+        let a = t.pose.theta + 0.5 * r;
+        let (s, c) = kernel::sin_cos(a);
+        let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
+        let p = congruent(&f, &t.cov);
+        // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
+        let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
+        let (vd, vr) = (sd * sd, sr * sr);
+        let q = [
+            c * c * vd + bdx * bdx * vr,
+            c * s * vd + bdx * bdy * vr,
+            bdx * vr,
+            s * s * vd + bdy * bdy * vr,
+            bdy * vr,
+            vr,
+        ];
+        let mut cov = p;
+        for (v, q) in cov.iter_mut().zip(&q) {
+            *v += *q;
+        }
+        let pose = Pose {
+            x: t.pose.x + d * c,
+            y: t.pose.y + d * s,
+            theta: kernel::wrap(t.pose.theta + r),
+        };
+        self.track = Some(Estimate {
+            pose,
+            cov,
+            n_eff: t.n_eff,
+        });
+    }
+
+    /// Refines the estimate on the update's associated detections (see the
+    /// module docs), after the cloud's update.
+    pub(super) fn refine<const L: usize>(
+        &mut self,
+        assoc: &[Assoc],
+        map: &Map<L>,
+        report: &UpdateReport,
+    ) {
+        let cloud = self.cloud_estimate();
+        let concentrated = cloud.position_sigma() < REFINE_BELOW_M
+            && cloud.heading_sigma() < REFINE_BELOW_RAD
+            && cloud.pose.is_finite();
+        if !concentrated || report.injected > 0 || report.reinitialised {
+            self.track = None;
+            return;
+        }
+        let Some(prior) = self.track else {
+            // Start from the cloud, which holds this step's detections.
+            self.track = Some(cloud);
+            return;
+        };
+        let both = {
+            let mut s = prior.cov;
+            for (v, c) in s.iter_mut().zip(&cloud.cov) {
+                *v += *c;
+            }
+            s
+        };
+        if !(nees(&both, diff(prior.pose, cloud.pose)) < DISAGREE_NEES) {
+            self.track = Some(cloud);
+            return;
+        }
+        self.track = match self.gauss_newton(prior, assoc, map) {
+            Some(t) if t.pose.is_finite() => Some(Estimate {
+                n_eff: cloud.n_eff,
+                ..t
+            }),
+            _ => Some(cloud),
+        };
+    }
+
+    /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
+    /// if fewer than half of the detections agree with the prior or the
+    /// information is degenerate.
+    fn gauss_newton<const L: usize>(
+        &self,
+        prior: Estimate,
+        assoc: &[Assoc],
+        map: &Map<L>,
+    ) -> Option<Estimate> {
+        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
+        let floor = self.config.outlier_floor();
+        let gate = if floor > f32::NEG_INFINITY {
+            kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
+        } else {
+            GATE_SIGMAS_SQ
+        } * var;
+        let m = prior.pose;
+        let bearing = |x: Pose, lx: f32, ly: f32| math::atan2(ly - x.y, lx - x.x) - x.theta;
+        // Match once, at the prior mean; keep the detections within the gate.
+        let mut targets: heapless::Vec<(f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
+            heapless::Vec::new();
+        for a in assoc {
+            let target = match a.target {
+                Target::Known { x, y } => Some((x, y)),
+                Target::Class(class) => {
+                    let mut best: Option<(f32, f32, f32)> = None;
+                    for l in map.iter().filter(|l| l.class == class) {
+                        let e = math::abs(wrap(a.bearing - bearing(m, l.x, l.y)));
+                        if best.is_none_or(|b| e < b.2) {
+                            best = Some((l.x, l.y, e));
+                        }
+                    }
+                    best.map(|(x, y, _)| (x, y))
+                }
+            };
+            if let Some((lx, ly)) = target {
+                let e = wrap(a.bearing - bearing(m, lx, ly));
+                if e * e <= gate {
+                    // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
+                    let _ = targets.push((lx, ly, a.bearing));
+                }
+            }
+        }
+        if 2 * targets.len() < assoc.len() {
+            return None;
+        }
+        let info0 = inverse(&prior.cov)?;
+        let inv_var = 1.0 / var;
+        let mut x = m;
+        let mut cov = prior.cov;
+        for _ in 0..ITERATIONS {
+            let mut info = info0;
+            let mut g = mul_vec(&info0, diff(m, x));
+            for &(lx, ly, z) in &targets {
+                let (dx, dy) = (lx - x.x, ly - x.y);
+                let r2 = dx * dx + dy * dy;
+                if !(r2 > 0.0) {
+                    continue;
+                }
+                let h = [dy / r2, -dx / r2, -1.0];
+                let e = wrap(z - bearing(x, lx, ly));
+                let hh = [
+                    h[0] * h[0],
+                    h[0] * h[1],
+                    h[0] * h[2],
+                    h[1] * h[1],
+                    h[1] * h[2],
+                    h[2] * h[2],
+                ];
+                for (v, hh) in info.iter_mut().zip(&hh) {
+                    *v += *hh * inv_var;
+                }
+                for (gi, hi) in g.iter_mut().zip(&h) {
+                    *gi += *hi * e * inv_var;
+                }
+            }
+            cov = inverse(&info)?;
+            let step = mul_vec(&cov, g);
+            x = Pose {
+                x: x.x + step[0],
+                y: x.y + step[1],
+                theta: kernel::wrap(x.theta + step[2]),
+            };
+        }
+        Some(Estimate {
+            pose: x,
+            cov,
+            n_eff: prior.n_eff,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_of_a_covariance_and_refusals() {
+        let a = [4.0, 1.0, 0.5, 3.0, 0.25, 2.0];
+        let i = inverse(&a).unwrap();
+        // A · A⁻¹ = I, column by column.
+        let (fa, fi) = (full(&a), full(&i));
+        for r in 0..3 {
+            for c in 0..3 {
+                let v: f32 = (0..3).map(|k| fa[r][k] * fi[k][c]).sum();
+                let want = if r == c { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-5, "{r} {c}: {v}");
+            }
+        }
+        assert!(inverse(&[1.0, 1.0, 0.0, 1.0, 0.0, 1.0]).is_none()); // singular
+        assert!(inverse(&[-1.0, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
+        assert!(inverse(&[f32::NAN, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
+        assert_eq!(nees(&[1.0, 0.0, 0.0, 4.0, 0.0, 1.0], [1.0, 2.0, 0.0]), 2.0);
+    }
+
+    #[test]
+    fn congruence_rotates_a_covariance() {
+        // A quarter turn swaps the x and y variances.
+        let r = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let c = congruent(&r, &[1.0, 0.0, 0.0, 4.0, 0.0, 9.0]);
+        assert_eq!(c, [4.0, 0.0, 0.0, 1.0, 0.0, 9.0]);
+    }
+}
