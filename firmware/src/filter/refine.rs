@@ -85,6 +85,10 @@ pub const DISAGREE_NEES: f32 = 16.27;
 /// if sooner).
 pub const GATE_SIGMAS_SQ: f32 = 16.0;
 
+/// Fewer than half of at least this many detections within the gate: the
+/// track and the step disagree, and the track is dropped.
+pub const MIN_DETECTIONS_TO_DISAGREE: usize = 4;
+
 /// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
 /// `[xx, xy, xθ, yy, yθ, θθ]`.
 type Sym = [f32; 6];
@@ -283,32 +287,45 @@ impl<const N: usize> ParticleFilter<N> {
         } * var;
         let m = prior.pose;
         let bearing = |x: Pose, lx: f32, ly: f32| math::atan2(ly - x.y, lx - x.x) - x.theta;
+        // Every landmark's bearing from the prior mean, once.
+        let mut from_m = [0.0f32; L];
+        for (b, l) in from_m.iter_mut().zip(map.iter()) {
+            *b = bearing(m, l.x, l.y);
+        }
         // Match once, at the prior mean; keep the detections within the gate.
         let mut targets: heapless::Vec<(f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
             heapless::Vec::new();
         for a in assoc {
+            // The squared innovation and the landmark it is to.
             let target = match a.target {
-                Target::Known { x, y } => Some((x, y)),
+                Target::Known { x, y } => {
+                    let e = wrap(a.bearing - bearing(m, x, y));
+                    Some((e * e, x, y))
+                }
                 Target::Class(class) => {
+                    // The same-class landmark nearest in bearing.
                     let mut best: Option<(f32, f32, f32)> = None;
-                    for l in map.iter().filter(|l| l.class == class) {
-                        let e = math::abs(wrap(a.bearing - bearing(m, l.x, l.y)));
-                        if best.is_none_or(|b| e < b.2) {
-                            best = Some((l.x, l.y, e));
+                    for (l, b) in map.iter().zip(&from_m) {
+                        if l.class != class {
+                            continue;
+                        }
+                        let e = wrap(a.bearing - b);
+                        let e2 = e * e;
+                        if best.is_none_or(|b| e2 < b.0) {
+                            best = Some((e2, l.x, l.y));
                         }
                     }
-                    best.map(|(x, y, _)| (x, y))
+                    best
                 }
             };
-            if let Some((lx, ly)) = target {
-                let e = wrap(a.bearing - bearing(m, lx, ly));
-                if e * e <= gate {
+            if let Some((e2, lx, ly)) = target {
+                if e2 <= gate {
                     // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
                     let _ = targets.push((lx, ly, a.bearing));
                 }
             }
         }
-        if 2 * targets.len() < assoc.len() {
+        if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * targets.len() < assoc.len() {
             return None;
         }
         let info0 = inverse(&prior.cov)?;
