@@ -336,23 +336,24 @@ pub struct MotionNoise {
 }
 
 impl Default for MotionNoise {
-    /// Deliberately wider than what host-sim's default world implies (2%
-    /// wheel slip on a 0.3 m track, 0.5-tick miscounts, for which
-    /// [`MotionNoise::from_encoder_model`] gives 0.014 m/m, 0.0021 m/rad,
-    /// 0.014 rad/rad, 0.094 rad/m and floors of 0.1 mm and 0.7 mrad;
-    /// docs/ACCURACY.md): particles predicted with exactly the true noise
-    /// lose diversity between updates, and the floors also cover the
-    /// counts' rounding, which that model leaves out. These are the values
-    /// the golden traces and the accuracy figures were recorded with;
-    /// narrowing them to the model is a behaviour change to be measured on
-    /// its own, not part of a refactor. host-sim's test holds them at least
-    /// as wide as the model in every term.
+    /// What host-sim's default world implies (2 % wheel slip on a 0.3 m
+    /// track, 0.5-tick miscounts), by [`MotionNoise::from_encoder_model`]:
+    /// 0.0142 m/m, 0.00213 m/rad, 0.0142 rad/rad, 0.0943 rad/m and floors
+    /// of 0.1 mm and 0.7 mrad, each rounded up, the distance floor doubled
+    /// to cover the counts' rounding (which that model leaves out).
+    /// host-sim's test holds them at least as wide as the model in every
+    /// term. (They were 0.02, 0.005, 0.03, 0.12, 2 mm and 1 mrad, wider on
+    /// purpose so the particles kept their diversity; with the estimate
+    /// refined once the cloud is concentrated, the noise the refinement
+    /// predicts with has to be the real one, and at the model's values the
+    /// default scenario's position error went from 1.6 to 1.4 times the
+    /// bound before the refinement, to 0.9 with it: docs/ACCURACY.md.)
     fn default() -> Self {
         MotionNoise {
-            d_per_m: 0.014,
-            d_per_rad: 0.0021,
-            rad_per_rad: 0.014,
-            rad_per_m: 0.094,
+            d_per_m: 0.0142,
+            d_per_rad: 0.00213,
+            rad_per_rad: 0.0142,
+            rad_per_m: 0.0943,
             floor_m: 0.0002,
             floor_rad: 0.0007,
         }

@@ -543,7 +543,53 @@ fn the_estimate_is_cached_by_an_update_and_dropped_by_motion() {
     )
     .unwrap();
     assert!(pf.cached.is_none());
-    assert_eq!(pf.estimate(), pf.fresh_estimate());
+    assert_eq!(pf.cloud_estimate(), pf.fresh_estimate());
+    // The refined estimate moved with the odometry instead.
+    assert!(pf.is_refined());
+    assert!((pf.estimate().pose.x - cached.pose.x - 0.1).abs() < 1e-5);
+}
+
+#[test]
+fn the_refined_estimate_beats_the_cloud_and_gives_way_when_they_disagree() {
+    // A ring of landmarks, the robot standing still: after many updates the
+    // refined estimate is nearer the truth than the cloud's mean, and claims
+    // a covariance its error is inside.
+    let map = ring_map(8, 10.0);
+    let mut pf: ParticleFilter<256> = ParticleFilter::new(FilterConfig::default());
+    let truth = Pose::new(0.0, 0.0, 0.0);
+    let mut r = rng(5);
+    pf.init_around(truth, [0.3, 0.3, 0.05], 256, &mut r)
+        .unwrap();
+    let still = Motion {
+        distance_m: 0.0,
+        heading_change_rad: 0.0,
+    };
+    let (mut refined, mut cloud) = (0.0f32, 0.0f32);
+    for k in 0..60 {
+        pf.predict(still, &mut r).unwrap();
+        pf.update(&detections_from(&map, truth, true), &map, &mut r)
+            .unwrap();
+        if k >= 20 {
+            let (e, c) = (pf.estimate(), pf.cloud_estimate());
+            refined += e.pose.x * e.pose.x + e.pose.y * e.pose.y;
+            cloud += c.pose.x * c.pose.x + c.pose.y * c.pose.y;
+        }
+    }
+    assert!(pf.is_refined());
+    assert!(refined < cloud, "refined {refined} vs cloud {cloud}");
+    let e = pf.estimate();
+    assert!(e.pose.x * e.pose.x / e.cov[0] < 9.0 && e.pose.y * e.pose.y / e.cov[3] < 9.0);
+    // A track that disagrees with the cloud (1 m off, claiming 1 cm) gives
+    // way to it at the next update.
+    let mut wrong = e;
+    wrong.pose.x += 1.0;
+    wrong.cov = [1e-4, 0.0, 0.0, 1e-4, 0.0, 1e-6];
+    pf.track = Some(wrong);
+    pf.update(&detections_from(&map, truth, true), &map, &mut r)
+        .unwrap();
+    let (e, c) = (pf.estimate(), pf.cloud_estimate());
+    assert_eq!(e, c);
+    assert!(e.pose.x.abs() < 0.2, "{e:?}");
 }
 
 #[test]

@@ -403,8 +403,10 @@ fn motion_grows_the_bound_without_landmarks_and_a_kidnap_resets_it() {
 
 #[test]
 fn the_filters_default_motion_noise_is_at_least_the_worlds() {
-    // MotionNoise::default is wider than the encoder and slip model of the
-    // default world on purpose (see its docs); it must not be narrower.
+    // MotionNoise::default is the encoder and slip model of the default
+    // world, rounded up (see its docs): never narrower, and its per-metre
+    // and per-radian terms within 1 % of it (the refined estimate predicts
+    // with them, so wider costs accuracy).
     let cfg = SimConfig::default();
     let model =
         MotionNoise::from_encoder_model(&cfg.robot, cfg.world.tick_sigma, cfg.world.slip_sigma);
@@ -418,6 +420,10 @@ fn the_filters_default_motion_noise_is_at_least_the_worlds() {
         (d.floor_rad, model.floor_rad),
     ];
     assert!(pairs.iter().all(|(a, b)| a >= b), "{d:?} vs {model:?}");
+    assert!(
+        pairs[..4].iter().all(|(a, b)| *a <= 1.01 * b),
+        "{d:?} vs {model:?}"
+    );
     assert_eq!(cfg.robot, DiffDrive::default());
     // The model's numbers are those docs/ACCURACY.md quotes.
     assert!((model.d_per_m - 0.0141).abs() < 1e-4 && (model.rad_per_m - 0.0943).abs() < 1e-4);
