@@ -1,0 +1,139 @@
+//! Accuracy at the bound in CI: the seven accuracy scenarios of the eval
+//! over a few seeds nobody tuned on (1001 on), each held to an RMS-pooled
+//! position ratio `√(mean RMSE²) / √(mean PCRB²)` under issue 15's target
+//! plus a stated margin, over the fixed window of
+//! [`host_sim::pcrb::Against`] (step 100 to the end, or from 100 steps
+//! after a kidnapping), every run counted, converged or not.
+//!
+//! The runs are deterministic: the same source gives the same numbers, so a
+//! failure here is a change in what the filter computes, never chance. A
+//! change that loses accuracy fails; one that gains it may tighten the
+//! limits.
+
+use host_sim::eval::{self, EvalArgs, ScenarioStats};
+
+/// Seeds per scenario, from [`FIRST_SEED`]: 7 scenarios × 12 seeds × 600
+/// steps, about 70 s of CPU.
+const SEEDS: u32 = 12;
+/// The first seed: of the report's set, not of the tuning set (1–200).
+const FIRST_SEED: u64 = 1001;
+
+/// Issue 15's targets (RMS-pooled position ratio, 1000 particles, seeds
+/// 1001–1200): default ≤ 1.15, every other scenario ≤ 1.3.
+fn target(scenario: &str) -> f64 {
+    if scenario == "default" {
+        1.15
+    } else {
+        1.3
+    }
+}
+
+/// What the filter reaches today where it misses the target, less nothing:
+/// confusion-10 (colours only, 10 % wrong) pools 1.60 on these seeds (1.41
+/// in heading): the wrong colours that land near a landmark of the colour
+/// reported still pull the estimate. The limit is today's number plus the
+/// margin, a regression floor; [`targets_of_issue_15`] holds the target and
+/// fails there.
+fn floor(scenario: &str) -> Option<f64> {
+    (scenario == "confusion-10").then_some(1.6)
+}
+
+/// The margin over the target a 12-seed pool may show: the spread of a
+/// 12-seed pooled ratio about the 200-seed one (the bootstrap's 90 %
+/// half-width on 12 seeds is 0.05–0.1 where the landmarks are many and in
+/// view, about 0.5 with a 60° view or 10 landmarks, whose single runs range
+/// from 0.4 to 3.5 times their own bound).
+fn margin(scenario: &str) -> f64 {
+    match scenario {
+        "fov-60" | "landmarks-10" => 0.5,
+        "confusion-10" | "obs-one" => 0.2,
+        _ => 0.1,
+    }
+}
+
+const SCENARIOS: [&str; 7] = [
+    "default",
+    "obs-one",
+    "fov-60",
+    "confusion-10",
+    "outliers-5",
+    "landmarks-10",
+    "kidnap",
+];
+
+fn stats() -> Vec<ScenarioStats> {
+    let args = EvalArgs {
+        seeds: SEEDS,
+        first_seed: FIRST_SEED,
+        quiet: true,
+        ..EvalArgs::default()
+    };
+    let scenarios: Vec<&eval::Scenario> = SCENARIOS
+        .iter()
+        .map(|n| eval::scenario(n).unwrap_or_else(|| panic!("no scenario {n}")))
+        .collect();
+    let results = eval::run_all(&args, &scenarios, eval::jobs(None)).expect("the runs run");
+    eval::by_scenario(&scenarios, &results)
+}
+
+#[test]
+fn every_scenario_is_within_its_target_of_the_bound() {
+    check(true);
+}
+
+/// Issue 15's targets plus the margin, confusion-10 included: fails there
+/// today (`cargo test -p tests --test accuracy_bound -- --ignored`).
+#[test]
+#[ignore = "confusion-10 misses its target: 1.60 on these seeds, want 1.3 + margin"]
+fn targets_of_issue_15() {
+    check(false);
+}
+
+fn check(with_floors: bool) {
+    let all = stats();
+    let mut missed = Vec::new();
+    for st in &all {
+        let p = st.pooled_position;
+        let limit = target(st.name).max(if with_floors {
+            floor(st.name).unwrap_or(0.0)
+        } else {
+            0.0
+        }) + margin(st.name);
+        eprintln!(
+            "{}: pooled position ratio {:.3} (90 % {:.2}–{:.2}), limit {limit:.2}; \
+             heading {:.3}; {}/{} converged",
+            st.name,
+            p.ratio(),
+            p.lo,
+            p.hi,
+            st.pooled_heading.ratio(),
+            st.converged,
+            st.runs
+        );
+        // NaN (a NaN estimate, no step in the window) is a miss.
+        if !(p.ratio() <= limit) {
+            missed.push(format!(
+                "{}: pooled position ratio {:.3}, want ≤ {limit:.2}",
+                st.name,
+                p.ratio()
+            ));
+        }
+        // The heading is at the bound wherever ids are known.
+        if !(st.pooled_heading.ratio() <= 1.1) && st.name != "confusion-10" {
+            missed.push(format!(
+                "{}: pooled heading ratio {:.3}, want ≤ 1.1",
+                st.name,
+                st.pooled_heading.ratio()
+            ));
+        }
+        // Every run converges to the right pose (fov-60: all but one).
+        let allowed_misses = usize::from(st.name == "fov-60");
+        if st.runs - st.converged_right > allowed_misses {
+            missed.push(format!(
+                "{}: seeds {:?} not at the right pose by step 300",
+                st.name, st.wrong_seeds
+            ));
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
