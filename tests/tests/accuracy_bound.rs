@@ -111,7 +111,7 @@ fn check(with_floors: bool) {
             st.runs
         );
         // NaN (a NaN estimate, no step in the window) is a miss.
-        if !(p.ratio() <= limit) {
+        if p.ratio().is_nan() || p.ratio() > limit {
             missed.push(format!(
                 "{}: pooled position ratio {:.3}, want ≤ {limit:.2}",
                 st.name,
@@ -119,7 +119,8 @@ fn check(with_floors: bool) {
             ));
         }
         // The heading is at the bound wherever ids are known.
-        if !(st.pooled_heading.ratio() <= 1.1) && st.name != "confusion-10" {
+        let h = st.pooled_heading.ratio();
+        if (h.is_nan() || h > 1.1) && st.name != "confusion-10" {
             missed.push(format!(
                 "{}: pooled heading ratio {:.3}, want ≤ 1.1",
                 st.name,

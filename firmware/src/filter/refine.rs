@@ -256,7 +256,8 @@ impl<const N: usize> ParticleFilter<N> {
             }
             s
         };
-        if !(nees(&both, diff(prior.pose, cloud.pose)) < DISAGREE_NEES) {
+        let apart = nees(&both, diff(prior.pose, cloud.pose));
+        if apart.is_nan() || apart >= DISAGREE_NEES {
             self.track = Some(cloud);
             return;
         }
@@ -338,7 +339,7 @@ impl<const N: usize> ParticleFilter<N> {
             for &(lx, ly, z) in &targets {
                 let (dx, dy) = (lx - x.x, ly - x.y);
                 let r2 = dx * dx + dy * dy;
-                if !(r2 > 0.0) {
+                if r2.is_nan() || r2 <= 0.0 {
                     continue;
                 }
                 let h = [dy / r2, -dx / r2, -1.0];
@@ -379,6 +380,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn inverse_of_a_covariance_and_refusals() {
         let a = [4.0, 1.0, 0.5, 3.0, 0.25, 2.0];
         let i = inverse(&a).unwrap();

@@ -13,7 +13,7 @@ pub const BOOTSTRAP_RESAMPLES: usize = 2000;
 
 /// The seed of the bootstrap's generator: fixed, so a report is
 /// reproducible.
-pub const BOOTSTRAP_SEED: u64 = 0x0b00_7578_a9;
+pub const BOOTSTRAP_SEED: u64 = 0x000b_0075_78a9;
 
 /// A scenario's RMS-pooled ratio of error to bound over its runs,
 /// `√(mean RMSE²) / √(mean PCRB²)` (each run's RMSE and PCRB over the same
