@@ -15,6 +15,12 @@
 //!   and the bound's RMS over the same steps, `√(mean(J⁻¹ₓₓ + J⁻¹ᵧᵧ))` and
 //!   `√(mean J⁻¹θθ)`, and their ratio (at least 1 for an efficient
 //!   estimator, up to the approximations listed in the `pcrb` docs);
+//! - over a fixed window, every run counted whether it converged or not
+//!   (step 100 to the end, or from 100 steps after a kidnapping:
+//!   [`crate::pcrb::Against`]), the position and heading RMSE and the
+//!   bound's RMS, and per scenario the RMS-pooled ratio
+//!   `√(mean RMSE²) / √(mean PCRB²)` with a bootstrap 90 % interval over
+//!   the seeds ([`Pooled`]);
 //! - for a kidnapping, the *recovery*: steps from the kidnap to the first step
 //!   from which the error stays below [`CONVERGED_M`](crate::output::CONVERGED_M) to the end;
 //! - the [metrics] that do not flatter, over every run and not only the
