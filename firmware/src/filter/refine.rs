@@ -288,10 +288,13 @@ impl<const N: usize> ParticleFilter<N> {
         } * var;
         let m = prior.pose;
         let bearing = |x: Pose, lx: f32, ly: f32| math::atan2(ly - x.y, lx - x.x) - x.theta;
-        // Every landmark's bearing from the prior mean, once.
+        // Every landmark's bearing from the prior mean, once, if a
+        // detection is to be matched by its class.
         let mut from_m = [0.0f32; L];
-        for (b, l) in from_m.iter_mut().zip(map.iter()) {
-            *b = bearing(m, l.x, l.y);
+        if assoc.iter().any(|a| matches!(a.target, Target::Class(_))) {
+            for (b, l) in from_m.iter_mut().zip(map.iter()) {
+                *b = bearing(m, l.x, l.y);
+            }
         }
         // Match once, at the prior mean; keep the detections within the gate.
         let mut targets: heapless::Vec<(f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
