@@ -339,7 +339,7 @@ impl Default for MotionNoise {
     /// What host-sim's default world implies (2 % wheel slip on a 0.3 m
     /// track, 0.5-tick miscounts), by [`MotionNoise::from_encoder_model`]:
     /// 0.0142 m/m, 0.00213 m/rad, 0.0142 rad/rad, 0.0943 rad/m and floors
-    /// of 0.1 mm and 0.7 mrad, each rounded up, the distance floor doubled
+    /// of 0.11 mm and 0.72 mrad, each rounded up, the distance floor doubled
     /// to cover the counts' rounding (which that model leaves out).
     /// host-sim's test holds them at least as wide as the model in every
     /// term. (They were 0.02, 0.005, 0.03, 0.12, 2 mm and 1 mrad, wider on
@@ -355,7 +355,7 @@ impl Default for MotionNoise {
             rad_per_rad: 0.0142,
             rad_per_m: 0.0943,
             floor_m: 0.0002,
-            floor_rad: 0.0007,
+            floor_rad: 0.00073,
         }
     }
 }
