@@ -78,6 +78,9 @@ enum TargetArg {
     /// The cross-compiled firmware in QEMU (mps2-an386, Cortex-M4F) over
     /// its emulated UART.
     Qemu,
+    /// A board on a serial port (--port), the same frames as qemu: the
+    /// NUCLEO's /dev/ttyACM0, or QEMU's UART on a pseudo-terminal.
+    Serial,
     /// The core called directly, no frames (benchmarks, cross-checks).
     Direct,
 }
@@ -91,6 +94,24 @@ struct FirmwareArgs {
     /// The board ELF for --target qemu [default: build it].
     #[arg(long, value_name = "ELF")]
     firmware: Option<PathBuf>,
+    /// The serial port for --target serial, e.g. /dev/ttyACM0.
+    #[arg(long, value_name = "PATH", required_if_eq("target", "serial"))]
+    port: Option<PathBuf>,
+    /// Baud rate for --target serial.
+    #[arg(long, value_name = "N", default_value_t = host_sim::link::serial::DEFAULT_BAUD)]
+    baud: u32,
+    /// Longest silence of the port while an answer is due, seconds
+    /// (--target serial).
+    #[arg(long, value_name = "S", default_value = "5", value_parser = seconds)]
+    timeout: std::time::Duration,
+}
+
+/// A positive number of seconds, at most an hour.
+fn seconds(text: &str) -> Result<std::time::Duration, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s > 0.0 && s <= 3600.0 => Ok(std::time::Duration::from_secs_f64(s)),
+        _ => Err(format!("`{text}` is not a number of seconds in (0, 3600]")),
+    }
 }
 
 impl FirmwareArgs {
@@ -99,6 +120,11 @@ impl FirmwareArgs {
         match self.target {
             TargetArg::Sil => Target::Sil,
             TargetArg::Qemu => Target::Qemu(self.firmware.clone()),
+            TargetArg::Serial => Target::Serial(host_sim::link::SerialOptions {
+                port: self.port.clone().unwrap_or_default(),
+                baud: self.baud,
+                timeout: self.timeout,
+            }),
             TargetArg::Direct => Target::Direct,
         }
     }

@@ -7,6 +7,8 @@
 //!   processor.
 //! - [`Target::Qemu`]: the cross-compiled board firmware in QEMU, over its
 //!   emulated UART.
+//! - [`Target::Serial`]: a board on a serial port (or QEMU's UART on a
+//!   pseudo-terminal), the same frames as `qemu`.
 //! - [`Target::Direct`]: the core's `App` called directly through the
 //!   simulated hardware traits, no frames (for benchmarks, and as a
 //!   cross-check that the link changes nothing).
@@ -19,7 +21,9 @@
 
 use crate::config::{Mode, SimConfig, MAX_PARTICLES, MAX_PLAN};
 use crate::dataset::{Dataset, DetectionLine, Header, MapLine, StepLine};
-use crate::link::{Client, InProcess, LinkFaults, LinkReport, QemuTransport};
+use crate::link::{
+    Client, InProcess, LinkFaults, LinkReport, QemuTransport, SerialOptions, SerialTransport,
+};
 use crate::record::{DetectionRecord, RunRecord, StepRecord};
 use crate::world::{stream_seed, World};
 use firmware::app::{AppConfig, DriveMode, InitMode};
@@ -55,6 +59,8 @@ pub enum Target {
     Sil,
     /// The board firmware in QEMU; `None` builds it.
     Qemu(Option<PathBuf>),
+    /// A board on a serial port.
+    Serial(SerialOptions),
 }
 
 impl Target {
@@ -64,6 +70,7 @@ impl Target {
             Target::Direct => "direct",
             Target::Sil => "sil",
             Target::Qemu(_) => "qemu",
+            Target::Serial(_) => "serial",
         }
     }
 }
@@ -198,6 +205,11 @@ fn with_firmware<T: Send>(
                         let client = Client::new(Box::new(QemuTransport(board)), link_faults);
                         // The board is killed when the client (and with it
                         // the transport) is dropped, on success or error.
+                        body(&mut Linked::new(client, faults))
+                    }
+                    Target::Serial(port) => {
+                        let port = SerialTransport::open(port).map_err(SimError::Serial)?;
+                        let client = Client::new(Box::new(port), link_faults);
                         body(&mut Linked::new(client, faults))
                     }
                 }

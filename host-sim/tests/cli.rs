@@ -196,3 +196,66 @@ fn help_explains_the_modes() {
         assert!(h.contains(flag), "{flag} missing from help");
     }
 }
+
+/// `--target serial`: a missing, a busy and a silent port each stop the
+/// run before it starts, with one line naming the port and the problem.
+#[test]
+fn serial_port_missing_busy_or_silent_is_one_line() {
+    use serialport::{SerialPort, TTYPort};
+    // A pseudo-terminal pair stands in for a board that never answers.
+    let (_master, slave) = TTYPort::pair().expect("a pseudo-terminal");
+    let silent = slave.name().expect("the slave's name");
+    drop(slave);
+    // Another program holding a port has it locked.
+    let (_master2, slave2) = TTYPort::pair().expect("a pseudo-terminal");
+    let busy = slave2.name().expect("the slave's name");
+    drop(slave2);
+    let _holder = serialport::new(&busy, 115_200)
+        .open_native()
+        .expect("open the port");
+    let serial = |port: &str| {
+        vec![
+            "run".to_string(),
+            "random".into(),
+            "--steps".into(),
+            "5".into(),
+            "--target".into(),
+            "serial".into(),
+            "--timeout".into(),
+            "0.3".into(),
+            "--port".into(),
+            port.into(),
+        ]
+    };
+    let cases = [
+        (
+            serial("/dev/no-such-tty"),
+            "/dev/no-such-tty does not exist",
+        ),
+        (serial(&busy), "is busy"),
+        (serial(&silent), "was silent for 300ms"),
+        (
+            vec![
+                "run".into(),
+                "random".into(),
+                "--target".into(),
+                "serial".into(),
+            ],
+            "--port",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = scratch("serial");
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = run(&args, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{args:?}: not one line: {err}"
+        );
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in `{err}`");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+}

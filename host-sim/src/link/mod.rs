@@ -1,5 +1,5 @@
 //! The host end of the HIL link: `hil-protocol` frames to a firmware node,
-//! in-process (`sil`) or in QEMU (`qemu`), through an optional seeded fault
+//! in-process (`sil`), in QEMU (`qemu`) or on a serial port (`serial`), through an optional seeded fault
 //! injector.
 //!
 //! The exchange is lock-step and every non-empty frame the firmware receives
@@ -11,6 +11,8 @@
 //!
 //! - [`transport`]: the [`Transport`] trait, frames in and out, and its
 //!   two pipes, [`InProcess`] and [`QemuTransport`];
+//! - [`serial`]: [`SerialTransport`], a board (or a QEMU board on a
+//!   pseudo-terminal) on a serial port, with timeouts;
 //! - [`faults`]: [`FaultInjector`], a transport that wraps any transport
 //!   with seeded drops, bit flips and duplicates (as smoltcp's
 //!   `phy/fault_injector.rs` wraps a device): the client and the protocol
@@ -30,10 +32,12 @@
 
 pub mod client;
 pub mod faults;
+pub mod serial;
 pub mod stats;
 pub mod transport;
 
 pub use client::{Client, DeviceHello, LinkError, SetupItem, StepResult};
 pub use faults::{FaultCounts, FaultInjector, FaultLog, LinkFaults, LinkFaultsError};
+pub use serial::{SerialError, SerialOptions, SerialTransport};
 pub use stats::{FirmwareLinkStats, HostLinkStats, LinkReport};
 pub use transport::{InProcess, QemuTransport, Sent, Transport, SIL_LANDMARKS, SIL_PLAN};

@@ -33,9 +33,11 @@
 
 mod build;
 mod process;
+mod pty;
 
 pub use build::{board_dir, build_board, build_firmware, elf_path};
 pub use process::{QemuBoard, QemuOptions};
+pub use pty::QemuPty;
 
 use std::fmt;
 use std::fs;

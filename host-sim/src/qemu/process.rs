@@ -50,12 +50,12 @@ impl Default for QemuOptions {
 
 /// A fresh private directory under the system temp dir, removed on drop.
 #[derive(Debug)]
-struct TempDir {
-    path: PathBuf,
+pub(super) struct TempDir {
+    pub(super) path: PathBuf,
 }
 
 impl TempDir {
-    fn new() -> io::Result<TempDir> {
+    pub(super) fn new() -> io::Result<TempDir> {
         static COUNTER: AtomicU32 = AtomicU32::new(0);
         // Unix socket paths are limited to ~108 bytes: fall back to /tmp
         // when $TMPDIR is deep.
@@ -127,67 +127,18 @@ impl QemuBoard {
     /// [`QemuBoard::stdout`]. With `wait=on` the machine does not start until
     /// the host has connected, so no byte the firmware sends is lost.
     pub fn launch(elf: &Path, opts: &QemuOptions) -> Result<QemuBoard, QemuError> {
-        if !elf.is_file() {
-            return Err(QemuError::Missing(elf.to_path_buf()));
-        }
-        let qemu = match &opts.qemu {
-            Some(q) if is_executable(q) => q.clone(),
-            Some(q) => {
-                return Err(QemuError::NotFound {
-                    searched: format!("at {}", q.display()),
-                })
-            }
-            None => find_qemu()?,
-        };
         let dir = TempDir::new().map_err(io_err("creating a temporary directory"))?;
         let socket = dir.path.join("uart0.sock");
-        let mut args: Vec<OsString> = [
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-display",
-            "none",
-            "-monitor",
-            "none",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-chardev",
-        ]
-        .iter()
-        .map(OsString::from)
-        .collect();
         let mut chardev = OsString::from("socket,id=s0,path=");
         chardev.push(socket.as_os_str());
         chardev.push(",server=on,wait=on");
-        args.push(chardev);
-        args.extend(["-serial", "chardev:s0"].map(OsString::from));
-        if let Some(shift) = opts.icount_shift {
-            args.push("-icount".into());
-            args.push(format!("shift={shift}").into());
-        }
-        args.extend(opts.extra_args.iter().cloned());
-        args.push("-kernel".into());
-        args.push(elf.as_os_str().to_owned());
-
-        let stdout = fs::File::create(dir.path.join("stdout"))
-            .map_err(io_err("creating QEMU's stdout file"))?;
-        let stderr = fs::File::create(dir.path.join("stderr"))
-            .map_err(io_err("creating QEMU's stderr file"))?;
-        let mut child = Command::new("/bin/sh")
-            .arg("-c")
-            .arg(SUPERVISOR)
-            .arg(&qemu)
-            .args(&args)
-            .stdin(Stdio::piped())
-            .stdout(stdout)
-            .stderr(stderr)
-            .spawn()
-            .map_err(io_err(format!("starting {} under /bin/sh", qemu.display())))?;
-        let lifeline = child.stdin.take();
-        let mut command = vec![qemu.into_os_string()];
-        command.extend(args);
-
+        let serial = vec![
+            "-chardev".into(),
+            chardev,
+            "-serial".into(),
+            "chardev:s0".into(),
+        ];
+        let (child, lifeline, command) = spawn(elf, opts, serial, None, &dir)?;
         // From here on, an early return drops `guard`, which kills QEMU.
         let mut guard = Launching {
             child: Some(child),
@@ -331,10 +282,85 @@ impl Drop for QemuBoard {
     }
 }
 
-/// QEMU while the host is still connecting: kills it if dropped.
-struct Launching {
-    child: Option<Child>,
-    lifeline: Option<ChildStdin>,
+/// Boots `elf` with the board's UART on `serial` (QEMU arguments) under the
+/// [`SUPERVISOR`], its stdout and stderr captured into `dir`.
+pub(super) fn spawn(
+    elf: &Path,
+    opts: &QemuOptions,
+    serial: Vec<OsString>,
+    monitor: Option<&Path>,
+    dir: &TempDir,
+) -> Result<(Child, Option<ChildStdin>, Vec<OsString>), QemuError> {
+    if !elf.is_file() {
+        return Err(QemuError::Missing(elf.to_path_buf()));
+    }
+    let qemu = match &opts.qemu {
+        Some(q) if is_executable(q) => q.clone(),
+        Some(q) => {
+            return Err(QemuError::NotFound {
+                searched: format!("at {}", q.display()),
+            })
+        }
+        None => find_qemu()?,
+    };
+    let mut args: Vec<OsString> = [
+        "-machine",
+        "mps2-an386",
+        "-cpu",
+        "cortex-m4",
+        "-display",
+        "none",
+        "-semihosting-config",
+        "enable=on,target=native",
+    ]
+    .iter()
+    .map(OsString::from)
+    .collect();
+    args.push("-monitor".into());
+    match monitor {
+        Some(sock) => {
+            let mut m = OsString::from("unix:");
+            m.push(sock.as_os_str());
+            m.push(",server=on,wait=off");
+            args.push(m);
+        }
+        None => args.push("none".into()),
+    }
+    args.extend(serial);
+    if let Some(shift) = opts.icount_shift {
+        args.push("-icount".into());
+        args.push(format!("shift={shift}").into());
+    }
+    args.extend(opts.extra_args.iter().cloned());
+    args.push("-kernel".into());
+    args.push(elf.as_os_str().to_owned());
+
+    let stdout =
+        fs::File::create(dir.path.join("stdout")).map_err(io_err("creating QEMU's stdout file"))?;
+    let stderr =
+        fs::File::create(dir.path.join("stderr")).map_err(io_err("creating QEMU's stderr file"))?;
+    let mut child = Command::new("/bin/sh")
+        .arg("-c")
+        .arg(SUPERVISOR)
+        .arg(&qemu)
+        .args(&args)
+        .stdin(Stdio::piped())
+        .stdout(stdout)
+        .stderr(stderr)
+        .spawn()
+        .map_err(io_err(format!("starting {} under /bin/sh", qemu.display())))?;
+    let lifeline = child.stdin.take();
+    let mut command = vec![qemu.into_os_string()];
+    command.extend(args);
+    Ok((child, lifeline, command))
+}
+
+/// QEMU while the host is still connecting (or, for [`QemuPty`](super::QemuPty),
+/// for the board's whole life): kills it if dropped.
+#[derive(Debug)]
+pub(super) struct Launching {
+    pub(super) child: Option<Child>,
+    pub(super) lifeline: Option<ChildStdin>,
 }
 
 impl Launching {
@@ -382,7 +408,7 @@ impl Launching {
         }
     }
 
-    fn defuse(mut self) -> (Child, Option<ChildStdin>) {
+    pub(super) fn defuse(mut self) -> (Child, Option<ChildStdin>) {
         let child = self.child.take().expect("Launching holds the child");
         (child, self.lifeline.take())
     }

@@ -48,6 +48,8 @@ pub enum SimError {
     Link(LinkError),
     /// QEMU could not be built or started.
     Qemu(crate::qemu::QemuError),
+    /// The serial port could not be opened.
+    Serial(crate::link::SerialError),
 }
 
 impl fmt::Display for SimError {
@@ -81,6 +83,7 @@ impl fmt::Display for SimError {
             SimError::Panicked => write!(f, "{FAILED}: the simulation thread panicked"),
             SimError::Link(e) => write!(f, "{e}"),
             SimError::Qemu(e) => write!(f, "{e}"),
+            SimError::Serial(e) => write!(f, "{e}"),
         }
     }
 }
@@ -92,6 +95,7 @@ impl std::error::Error for SimError {
             SimError::Thread(e) => Some(e),
             SimError::Link(e) => Some(e),
             SimError::Qemu(e) => Some(e),
+            SimError::Serial(e) => Some(e),
             _ => None,
         }
     }
