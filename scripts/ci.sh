@@ -56,8 +56,17 @@ if [ "$quick" = 0 ]; then
     cargo clippy --release --locked --features hil-link -- -D warnings)
   scripts/board-size-check.sh nucleo-f401re
 
-  step "fuzz target builds (run it with cargo +nightly fuzz run hil_node)"
+  step "fuzz targets build (the campaign: scripts/fuzz-campaign.sh)"
   (cd fuzz && cargo build --locked)
+  if cargo +nightly --version >/dev/null 2>&1 && cargo +nightly fuzz --version >/dev/null 2>&1; then
+    step "fuzz: 20 s per target from the committed corpus (a scratch copy)"
+    scratch=$(mktemp -d)
+    cp -r fuzz/corpus/. "$scratch/"
+    CORPUS="$scratch" LOG=/dev/null NO_CMIN=1 RUNS=100000000 MAX_TIME=20 scripts/fuzz-campaign.sh
+    rm -rf "$scratch"
+  else
+    step "fuzz: skipped (needs nightly and cargo-fuzz: cargo +nightly install cargo-fuzz --locked)"
+  fi
 fi
 
 step "tests"

@@ -28,6 +28,8 @@
 use firmware::hal::{self, ErrorKind};
 
 pub mod frame;
+#[cfg(feature = "fuzz")]
+pub mod fuzz;
 pub mod i2c;
 pub mod parser;
 pub mod uart;

@@ -49,6 +49,10 @@ pub enum DeviceMsg {
         plan_capacity: u16,
         /// Most detections a step can carry.
         max_detections: u16,
+        /// Boots since power-on (or since the counter's RAM was lost),
+        /// from 1: a host that sees it change knows the board reset and
+        /// must set it up again.
+        boot: u32,
     },
     /// Tag 1. The setup message with this tag was applied.
     Ack {
@@ -100,7 +104,7 @@ impl DeviceMsg {
     pub const MAX_WIRE_LEN: usize = size::TAG
         + size::max(
             size::max(
-                size::U8 + size::U32 + 3 * size::U16,
+                size::U8 + 2 * size::U32 + 3 * size::U16,
                 size::max(size::U8, StepOutput::MAX_WIRE_LEN),
             ),
             size::max(
@@ -145,6 +149,12 @@ pub struct StepOutput {
     /// tracking the plan, 1 scanning (turning in place to localise), 2
     /// guarding (turning back toward the map), 3 holding (plan done).
     pub drive_mode: u8,
+    /// How long the step took on the target, as the target measures it
+    /// (cycles on a board's DWT counter, instructions in QEMU, 0 where
+    /// nothing measures): fixed 4 bytes little-endian, so the frame's
+    /// length does not depend on it.
+    #[serde(with = "postcard::fixint::le")]
+    pub step_cycles: u32,
 }
 
 impl StepOutput {
@@ -164,7 +174,7 @@ impl StepOutput {
 
     /// Longest encoding, bytes.
     pub const MAX_WIRE_LEN: usize =
-        size::U32 + 17 * size::F32 + 2 * size::U16 + 2 * size::U8 + 2 * size::U32 + size::U8;
+        size::U32 + 17 * size::F32 + 2 * size::U16 + 2 * size::U8 + 2 * size::U32 + size::U8 + 4;
 
     /// Whether every bit of `flag` is set in [`Self::flags`].
     pub const fn has(&self, flag: u8) -> bool {

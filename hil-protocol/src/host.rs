@@ -112,6 +112,11 @@ pub enum HostMsg {
     /// Tag 10. Asks for the link counters, answered by
     /// [`DeviceMsg::Stats`](crate::DeviceMsg::Stats).
     GetStats,
+    /// Tag 11. Reboots the board: acknowledged, then a system reset (the
+    /// firmware comes back unconfigured, its `Hello` with the next
+    /// `boot`). What a board that browns out or is reset by hand does,
+    /// on demand, so a run can be tested through it.
+    Reboot,
 }
 
 impl HostMsg {
@@ -131,6 +136,7 @@ impl HostMsg {
             HostMsg::Step(_) => 8,
             HostMsg::RequestParticles { .. } => 9,
             HostMsg::GetStats => 10,
+            HostMsg::Reboot => 11,
         }
     }
 

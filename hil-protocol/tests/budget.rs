@@ -49,8 +49,8 @@ fn bytes_per_step_and_rate_at_115200_baud() {
     );
 
     // The numbers in SPEC.md.
-    assert_eq!(rows[1], (1, 29, 85, 101.0));
-    assert_eq!(rows[2], (40, 302, 85, 29.7));
+    assert_eq!(rows[1], (1, 29, 89, 97.6));
+    assert_eq!(rows[2], (40, 302, 89, 29.4));
     assert_eq!(rows[0].1, 22);
     assert_eq!(rows[3].1, 470);
     // A step frame grows by 7 bytes per recognised detection (f32 bearing,

@@ -159,6 +159,7 @@ fn host_msg() -> impl Strategy<Value = HostMsg> {
         step_input().prop_map(HostMsg::Step),
         any::<u32>().prop_map(|seq| HostMsg::RequestParticles { seq }),
         Just(HostMsg::GetStats),
+        Just(HostMsg::Reboot),
     ]
 }
 
@@ -185,6 +186,7 @@ fn device_msg() -> impl Strategy<Value = DeviceMsg> {
                     plan_index,
                     dropped_frames,
                     drive_mode,
+                    step_cycles: seq.wrapping_mul(7),
                 }
             },
         );
@@ -195,6 +197,7 @@ fn device_msg() -> impl Strategy<Value = DeviceMsg> {
             landmark_capacity: l,
             plan_capacity: w,
             max_detections: d,
+            boot: p ^ 0x5a5a,
         }),
         any::<u8>().prop_map(|what| DeviceMsg::Ack { what }),
         out.prop_map(DeviceMsg::StepOutput),

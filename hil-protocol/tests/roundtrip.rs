@@ -169,7 +169,7 @@ fn another_version_is_told_apart_from_corruption() {
 #[test]
 fn an_intact_frame_with_a_bad_body_is_a_decode_error() {
     // Unknown tag.
-    let mut f = handmade_frame(PROTOCOL_VERSION, &[11]);
+    let mut f = handmade_frame(PROTOCOL_VERSION, &[12]);
     assert!(matches!(decode_host(&mut f), Err(Error::Decode(_))));
     // A sequence longer than its capacity.
     let mut body = vec![3u8, 0, 33];

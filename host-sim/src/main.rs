@@ -226,7 +226,10 @@ struct Common {
     #[arg(long, value_name = "STEP")]
     kidnap_at: Option<u32>,
     /// Faults on the link, e.g. "drop=0.02,flip=0.001,dup=0.01": per frame
-    /// a byte dropped, per byte a bit flipped, per frame sent twice.
+    /// a byte dropped, per byte a bit flipped, per frame sent twice; also
+    /// truncate=P (a frame loses its tail), reorder=P (a step sent after
+    /// the next), reset=P (the board reboots before a step), silence=S
+    /// (once, S seconds of run time with no traffic).
     #[arg(long, value_name = "SPEC")]
     link_faults: Option<String>,
     #[command(flatten)]

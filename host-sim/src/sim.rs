@@ -347,7 +347,7 @@ fn header(cfg: &SimConfig, opts: &RunOptions) -> Header {
         link_faults: opts
             .faults
             .filter(LinkFaults::any)
-            .map(|f| format!("drop={},flip={},dup={}", f.drop, f.flip, f.dup))
+            .map(|f| f.spec())
             .unwrap_or_default(),
         config: cfg.clone(),
     }

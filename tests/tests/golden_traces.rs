@@ -91,6 +91,7 @@ fn cases() -> Vec<(String, SimConfig, Option<LinkFaults>)> {
             drop: 0.02,
             flip: 0.001,
             dup: 0.01,
+            ..LinkFaults::NONE
         }),
     ));
     out

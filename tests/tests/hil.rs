@@ -34,6 +34,7 @@ const FAULTS: LinkFaults = LinkFaults {
     drop: 0.02,
     flip: 0.001,
     dup: 0.01,
+    ..LinkFaults::NONE
 };
 
 /// The estimate fields of a summary, as bits.

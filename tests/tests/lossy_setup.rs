@@ -219,6 +219,7 @@ fn faults(drop: f64) -> LinkFaults {
         drop,
         flip: 0.0,
         dup: 0.05,
+        ..LinkFaults::NONE
     }
 }
 
@@ -297,6 +298,7 @@ fn a_set_up_that_cannot_get_through_names_the_link_not_the_map() {
         drop: 1.0,
         flip: 0.0,
         dup: 0.0,
+        ..LinkFaults::NONE
     };
     let Err(Outcome::FailedLink(message)) =
         set_up(sil(), &setup, Some((every_frame, 1)), node_state)

@@ -50,6 +50,7 @@ fn serial_over_a_pty_writes_the_trace_sil_writes() {
         drop: 0.02,
         flip: 0.001,
         dup: 0.01,
+        ..LinkFaults::NONE
     };
     let serial = run(
         &c,

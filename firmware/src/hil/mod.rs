@@ -40,6 +40,8 @@
 //! ```
 
 mod adapter;
+#[cfg(feature = "fuzz")]
+pub mod fuzz;
 mod node;
 mod replay;
 mod wire;

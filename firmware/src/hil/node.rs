@@ -67,6 +67,13 @@ pub struct HilNode<const N: usize, const L: usize, const W: usize> {
     last_output: Option<StepOutput>,
     stats: LinkStats,
     dropped_frames: u32,
+    /// This boot's number, for `Hello`.
+    boot: u32,
+    /// A `Reboot` was acknowledged: the board should reset now.
+    reboot: bool,
+    /// The target's step timer: a free-running counter read before and
+    /// after each step (cycles, instructions), if the board has one.
+    counter: Option<fn() -> u32>,
 }
 
 impl<const N: usize, const L: usize, const W: usize> Default for HilNode<N, L, W> {
@@ -87,7 +94,35 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
             last_output: None,
             stats: LinkStats::default(),
             dropped_frames: 0,
+            boot: 1,
+            reboot: false,
+            counter: None,
         }
+    }
+
+    /// Sets the boot number the node's `Hello` reports (1 if never set):
+    /// a board counts its boots in RAM that survives a reset.
+    pub fn set_boot(&mut self, boot: u32) {
+        self.boot = boot;
+    }
+
+    /// The boot number `Hello` reports.
+    pub fn boot(&self) -> u32 {
+        self.boot
+    }
+
+    /// Gives the node the target's free-running counter (a DWT cycle
+    /// counter, an instruction count): each step's `step_cycles` is its
+    /// difference across the step (wrapping). Without one it is 0.
+    pub fn set_step_counter(&mut self, counter: fn() -> u32) {
+        self.counter = Some(counter);
+    }
+
+    /// Whether the host asked for a reboot (`HostMsg::Reboot`, already
+    /// acknowledged): the board should reset itself now; the in-process
+    /// node is replaced by a fresh one with the next boot number.
+    pub fn reboot_requested(&self) -> bool {
+        self.reboot
     }
 
     /// The app (to inspect it in tests and on the host).
@@ -214,6 +249,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
                         landmark_capacity: L.min(usize::from(u16::MAX)) as u16,
                         plan_capacity: W.min(usize::from(u16::MAX)) as u16,
                         max_detections: MAX_DETECTIONS as u16,
+                        boot: self.boot,
                     },
                     out,
                 )
@@ -356,6 +392,10 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
                 let stats = self.stats;
                 self.send(&DeviceMsg::Stats(stats), out)
             }
+            HostMsg::Reboot => {
+                self.reboot = true;
+                self.send(&DeviceMsg::Ack { what: msg.tag() }, out)
+            }
         }
     }
 
@@ -413,8 +453,15 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
         let lost = gap - 1;
         self.stats.out_of_order = self.stats.out_of_order.wrapping_add(lost);
         let dt = input.dt_s * gap as f32;
-        match step_app(&mut self.app, input, dt, self.dropped_frames) {
-            Ok(wire) => {
+        let t0 = self.counter.map(|c| c());
+        let stepped = step_app(&mut self.app, input, dt, self.dropped_frames);
+        let cycles = match (self.counter, t0) {
+            (Some(c), Some(t0)) => c().wrapping_sub(t0),
+            _ => 0,
+        };
+        match stepped {
+            Ok(mut wire) => {
+                wire.step_cycles = cycles;
                 self.last_seq = input.seq;
                 self.last_output = Some(wire);
                 self.send(&DeviceMsg::StepOutput(wire), out)

@@ -283,5 +283,6 @@ pub fn wire_output(seq: u32, o: &AppOutput, dropped_frames: u32) -> StepOutput {
         plan_index: plan_index(o.progress),
         dropped_frames,
         drive_mode: o.drive_mode.code(),
+        step_cycles: 0,
     }
 }

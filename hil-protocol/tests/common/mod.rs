@@ -170,6 +170,7 @@ pub fn representative_output() -> DeviceMsg {
         plan_index: 3,
         dropped_frames: 0,
         drive_mode: 0,
+        step_cycles: 1_234_567,
     })
 }
 
@@ -251,6 +252,7 @@ pub fn every_host_msg() -> Vec<HostMsg> {
         }),
         HostMsg::RequestParticles { seq: 128 },
         HostMsg::GetStats,
+        HostMsg::Reboot,
     ]
 }
 
@@ -272,6 +274,7 @@ pub fn sample_step_output() -> StepOutput {
         plan_index: 3,
         dropped_frames: 200,
         drive_mode: 1,
+        step_cycles: 0x0102_0304,
     }
 }
 
@@ -284,6 +287,7 @@ pub fn every_device_msg() -> Vec<DeviceMsg> {
             landmark_capacity: 64,
             plan_capacity: 32,
             max_detections: 64,
+            boot: 2,
         },
         DeviceMsg::Ack { what: 7 },
         DeviceMsg::StepOutput(sample_step_output()),
@@ -380,6 +384,7 @@ pub fn longest_device_msgs() -> Vec<DeviceMsg> {
             landmark_capacity: u16::MAX,
             plan_capacity: u16::MAX,
             max_detections: u16::MAX,
+            boot: u32::MAX,
         },
         DeviceMsg::Ack { what: 255 },
         DeviceMsg::StepOutput(StepOutput {
@@ -397,6 +402,7 @@ pub fn longest_device_msgs() -> Vec<DeviceMsg> {
             plan_index: u32::MAX,
             dropped_frames: u32::MAX,
             drive_mode: 255,
+            step_cycles: u32::MAX,
         }),
         DeviceMsg::Particles {
             seq: u32::MAX,

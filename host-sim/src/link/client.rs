@@ -163,6 +163,8 @@ pub struct DeviceHello {
     pub plan_capacity: u16,
     /// Most detections per step.
     pub max_detections: u16,
+    /// The board's boot number: a change means it reset.
+    pub boot: u32,
 }
 
 /// What one step's exchange gave.
@@ -172,6 +174,8 @@ pub struct StepResult {
     pub output: Option<StepOutput>,
     /// Whether the input reached the firmware intact (so it stepped).
     pub delivered: bool,
+    /// The firmware answered "not ready": it lost its set-up (it reset).
+    pub not_ready: bool,
 }
 
 /// Most attempts at one setup message before giving up.
@@ -223,8 +227,18 @@ impl Client {
             s.frames_corrupted_out = c.frames_corrupted_out;
             s.frames_duplicated = c.frames_duplicated;
             s.answers_corrupted_in = c.answers_corrupted_in;
+            s.frames_truncated = c.frames_truncated;
+            s.frames_reordered = c.frames_reordered;
+            s.resets_injected = c.resets;
+            s.frames_silenced = c.frames_silenced;
         }
         s
+    }
+
+    /// Counts a reboot of the firmware the caller noticed and recovered
+    /// from (it said hello and set the firmware up again).
+    pub fn note_reboot(&mut self) {
+        self.stats.reboots_detected += 1;
     }
 
     /// Sends `msg` and returns every answer it drew, decoded or not, and
@@ -299,12 +313,14 @@ impl Client {
                         landmark_capacity,
                         plan_capacity,
                         max_detections,
+                        boot,
                     }) if protocol_version == PROTOCOL_VERSION => {
                         return Ok(DeviceHello {
                             particle_capacity,
                             landmark_capacity,
                             plan_capacity,
                             max_detections,
+                            boot,
                         })
                     }
                     Ok(DeviceMsg::Error {
@@ -447,6 +463,15 @@ impl Client {
     pub fn step(&mut self, input: StepInput) -> Result<StepResult, LinkError> {
         let seq = input.seq;
         let (answers, delivered) = self.exchange(&HostMsg::Step(input))?;
+        let not_ready = answers.iter().any(|a| {
+            matches!(
+                a,
+                Ok(DeviceMsg::Error {
+                    code: ErrorCode::NotReady,
+                    ..
+                })
+            )
+        });
         let output = answers.into_iter().find_map(|a| match a {
             Ok(DeviceMsg::StepOutput(o)) if o.seq == seq => Some(o),
             _ => None,
@@ -457,7 +482,11 @@ impl Client {
         if output.is_none() {
             self.stats.outputs_lost += 1;
         }
-        Ok(StepResult { output, delivered })
+        Ok(StepResult {
+            output,
+            delivered,
+            not_ready,
+        })
     }
 
     /// The particles after step `seq` (0: after reset), fault-free.
@@ -519,6 +548,7 @@ mod tests {
             drop: 0.2,
             flip: 0.01,
             dup: 0.2,
+            ..LinkFaults::NONE
         };
         let mut c = Client::new(Box::new(InProcess::<128>::new()), Some((faults, 9)));
         assert_eq!(c.hello().unwrap().particle_capacity, 128);

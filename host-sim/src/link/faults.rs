@@ -34,7 +34,7 @@
 use super::transport::{Sent, Transport};
 use crate::world::stream_seed;
 use firmware::sampling;
-use hil_protocol::{decode_host, HostMsg};
+use hil_protocol::{decode_host, encode_host, HostMsg, MAX_FRAME_LEN};
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
@@ -47,10 +47,21 @@ use std::rc::Rc;
 ///
 /// - `drop`: per frame, one random byte of it (never the delimiter) is lost;
 /// - `flip`: per byte (never the delimiter), one random bit of it flips;
-/// - `dup`: per host frame, it is sent twice.
+/// - `dup`: per host frame, it is sent twice;
+/// - `truncate`: per frame, its tail from a random byte on is lost (the
+///   delimiter stays: the receiver sees a short frame);
+/// - `reorder`: per step, its frame is held back and sent after the next
+///   step's (the firmware runs the later one and refuses the stale one);
+/// - `reset`: per step, the board is rebooted just before it
+///   ([`HostMsg::Reboot`]): the host must notice (the firmware answers
+///   "not ready", its `Hello` has a new `boot`), set it up again and carry on;
+/// - `silence`: once, from a step drawn from the seed among the first 100,
+///   the link carries nothing either way for this many seconds of run
+///   time (`silence / dt` steps), then comes back.
 ///
-/// Drops and flips hit both directions; duplication only the host's frames
-/// (a duplicated `Step` is answered again from the firmware's cache).
+/// Drops, flips and truncation hit both directions; duplication and
+/// reordering only the host's frames (a duplicated `Step` is answered again
+/// from the firmware's cache).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct LinkFaults {
     /// Probability a frame loses a byte.
@@ -59,6 +70,14 @@ pub struct LinkFaults {
     pub flip: f64,
     /// Probability a host frame is sent twice.
     pub dup: f64,
+    /// Probability a frame loses its tail.
+    pub truncate: f64,
+    /// Probability a step's frame is sent after the next step's.
+    pub reorder: f64,
+    /// Probability the board reboots before a step.
+    pub reset: f64,
+    /// Seconds of run time the link is silent, once (0: never).
+    pub silence: f64,
 }
 
 /// A `--link-faults` specification that does not parse.
@@ -87,7 +106,7 @@ impl fmt::Display for LinkFaultsError {
             }
             LinkFaultsError::UnknownFault(k) => write!(
                 f,
-                "--link-faults: unknown fault `{k}` (expected drop, flip, dup)"
+                "--link-faults: unknown fault `{k}` (expected drop, flip, dup, truncate, reorder, reset, silence)"
             ),
         }
     }
@@ -96,7 +115,19 @@ impl fmt::Display for LinkFaultsError {
 impl std::error::Error for LinkFaultsError {}
 
 impl LinkFaults {
-    /// Parses `drop=P,flip=P,dup=P` (any subset, any order).
+    /// No faults.
+    pub const NONE: LinkFaults = LinkFaults {
+        drop: 0.0,
+        flip: 0.0,
+        dup: 0.0,
+        truncate: 0.0,
+        reorder: 0.0,
+        reset: 0.0,
+        silence: 0.0,
+    };
+
+    /// Parses `drop=P,flip=P,dup=P,truncate=P,reorder=P,reset=P,silence=S`
+    /// (any subset, any order; `silence` in seconds, at most 3600).
     pub fn parse(text: &str) -> Result<Self, LinkFaultsError> {
         let mut f = LinkFaults::default();
         for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -107,13 +138,24 @@ impl LinkFaults {
                 .trim()
                 .parse()
                 .map_err(|_| LinkFaultsError::NotANumber(value.to_string()))?;
+            let key = key.trim();
+            if key == "silence" {
+                if !(0.0..=3600.0).contains(&p) {
+                    return Err(LinkFaultsError::NotAProbability(format!("{key}={value}")));
+                }
+                f.silence = p;
+                continue;
+            }
             if !(0.0..=1.0).contains(&p) {
                 return Err(LinkFaultsError::NotAProbability(format!("{key}={value}")));
             }
-            match key.trim() {
+            match key {
                 "drop" => f.drop = p,
                 "flip" => f.flip = p,
                 "dup" => f.dup = p,
+                "truncate" => f.truncate = p,
+                "reorder" => f.reorder = p,
+                "reset" => f.reset = p,
                 other => return Err(LinkFaultsError::UnknownFault(other.to_string())),
             }
         }
@@ -122,7 +164,32 @@ impl LinkFaults {
 
     /// Whether any fault has a non-zero probability.
     pub fn any(&self) -> bool {
-        self.drop > 0.0 || self.flip > 0.0 || self.dup > 0.0
+        self.drop > 0.0
+            || self.flip > 0.0
+            || self.dup > 0.0
+            || self.truncate > 0.0
+            || self.reorder > 0.0
+            || self.reset > 0.0
+            || self.silence > 0.0
+    }
+
+    /// The specification [`LinkFaults::parse`] reads back, the kinds that
+    /// are set only.
+    pub fn spec(&self) -> String {
+        [
+            ("drop", self.drop),
+            ("flip", self.flip),
+            ("dup", self.dup),
+            ("truncate", self.truncate),
+            ("reorder", self.reorder),
+            ("reset", self.reset),
+            ("silence", self.silence),
+        ]
+        .iter()
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(",")
     }
 }
 
@@ -135,6 +202,14 @@ pub struct FaultCounts {
     pub frames_duplicated: u32,
     /// Answer frames corrupted on the way back.
     pub answers_corrupted_in: u32,
+    /// Frames truncated (either way).
+    pub frames_truncated: u32,
+    /// Step frames sent after the next one.
+    pub frames_reordered: u32,
+    /// Reboots injected.
+    pub resets: u32,
+    /// Frames lost to the silence (either way).
+    pub frames_silenced: u32,
 }
 
 /// A handle on an injector's [`FaultCounts`] that outlives lending the
@@ -159,6 +234,7 @@ impl FaultLog {
 const STEP_KEYS: u64 = 1 << 40;
 const SETUP_KEYS: u64 = 2 << 40;
 const STATS_KEYS: u64 = 3 << 40;
+const SILENCE_KEY: u64 = 4 << 40;
 
 /// A transport that injects [`LinkFaults`] into another (see the module
 /// docs).
@@ -172,6 +248,13 @@ pub struct FaultInjector<T> {
     faulty: bool,
     /// Setup and statistics requests so far (keys their faults).
     setups: u64,
+    /// Step frames so far (keys their faults: the firmware's `seq`
+    /// restarts after a reboot, this does not).
+    steps: u64,
+    /// A step frame held back, to go after the next one.
+    held: Option<Vec<u8>>,
+    /// The silent steps, `[start, end)` in step frames, once drawn.
+    silent: Option<(u64, u64)>,
     log: FaultLog,
 }
 
@@ -185,6 +268,9 @@ impl<T: Transport> FaultInjector<T> {
             rng: XorShiftRng::seed_from_u64(0),
             faulty: false,
             setups: 0,
+            steps: 0,
+            held: None,
+            silent: None,
             log: FaultLog::default(),
         }
     }
@@ -199,7 +285,17 @@ impl<T: Transport> FaultInjector<T> {
     fn key(&mut self, frame: &[u8]) -> Option<u64> {
         match decode_host(&mut frame.to_vec()).ok()? {
             HostMsg::Hello { .. } | HostMsg::RequestParticles { .. } => None,
-            HostMsg::Step(input) => Some(STEP_KEYS | u64::from(input.seq)),
+            HostMsg::Step(input) => {
+                self.steps += 1;
+                if self.silent.is_none() && self.faults.silence > 0.0 {
+                    let mut rng = XorShiftRng::seed_from_u64(stream_seed(self.seed, SILENCE_KEY));
+                    let start = 1 + sampling::index(&mut rng, 100) as u64;
+                    let dt = f64::from(input.dt_s).max(1e-3);
+                    let len = (self.faults.silence / dt).ceil() as u64;
+                    self.silent = Some((start, start + len));
+                }
+                Some(STEP_KEYS | self.steps)
+            }
             HostMsg::GetStats => {
                 self.setups += 1;
                 Some(STATS_KEYS | self.setups)
@@ -234,7 +330,35 @@ impl<T: Transport> FaultInjector<T> {
             frame.remove(i);
             changed = true;
         }
+        let body = frame.len().saturating_sub(1);
+        if body > 0 && self.chance(self.faults.truncate) {
+            let i = sampling::index(&mut self.rng, body);
+            frame.drain(i..body);
+            self.log.update(|c| c.frames_truncated += 1);
+            changed = true;
+        }
         changed
+    }
+
+    /// Whether step frame number `self.steps` falls in the silence.
+    fn in_silence(&self) -> bool {
+        self.silent
+            .is_some_and(|(a, b)| (a..b).contains(&self.steps))
+    }
+
+    /// Reboots the board through the link (`HostMsg::Reboot`), reads its
+    /// acknowledgement, and gives a real board time to come back.
+    fn reboot(&mut self) -> io::Result<()> {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode_host(&HostMsg::Reboot, &mut buf)
+            .map_err(|e| io::Error::other(format!("cannot encode Reboot: {e}")))?;
+        let sent = self.inner.send(&buf[..n])?;
+        for _ in 0..sent.answers_due {
+            self.inner.recv_frame()?;
+        }
+        self.log.update(|c| c.resets += 1);
+        std::thread::sleep(self.inner.reboot_settle());
+        Ok(())
     }
 }
 
@@ -245,7 +369,31 @@ impl<T: Transport> Transport for FaultInjector<T> {
         let Some(key) = key.filter(|_| self.faulty) else {
             return self.inner.send(bytes);
         };
+        let is_step = key & !((1 << 40) - 1) == STEP_KEYS;
+        if is_step && self.in_silence() {
+            // Gone, and so is anything held back.
+            let lost = 1 + u32::from(self.held.take().is_some());
+            self.log.update(|c| c.frames_silenced += lost);
+            self.faulty = false;
+            return Ok(Sent {
+                frames: 0,
+                answers_due: 0,
+                intact: false,
+            });
+        }
         self.rng = XorShiftRng::seed_from_u64(stream_seed(self.seed, key));
+        if is_step && self.chance(self.faults.reset) {
+            self.reboot()?;
+        }
+        if is_step && self.held.is_none() && self.chance(self.faults.reorder) {
+            self.held = Some(bytes.to_vec());
+            self.log.update(|c| c.frames_reordered += 1);
+            return Ok(Sent {
+                frames: 0,
+                answers_due: 0,
+                intact: false,
+            });
+        }
         let copies = if self.chance(self.faults.dup) {
             self.log.update(|c| c.frames_duplicated += 1);
             2
@@ -262,6 +410,10 @@ impl<T: Transport> Transport for FaultInjector<T> {
                 intact = true;
             }
             wire.extend_from_slice(&frame);
+        }
+        // A held step goes out after this frame, late.
+        if let Some(late) = self.held.take() {
+            wire.extend_from_slice(&late);
         }
         let sent = self.inner.send(&wire)?;
         Ok(Sent {
@@ -310,6 +462,7 @@ mod tests {
             drop: 1.0,
             flip: 0.5,
             dup: 0.0,
+            ..LinkFaults::NONE
         };
         let mut inj = FaultInjector::new(InProcess::<8>::new(), faults, 3);
         for _ in 0..200 {

@@ -25,6 +25,16 @@ pub struct HostLinkStats {
     pub outputs_lost: u32,
     /// Setup messages sent again after a lost or refused answer.
     pub setup_retries: u32,
+    /// Times the firmware was found reset mid-run and set up again.
+    pub reboots_detected: u32,
+    /// Frames the injector truncated (either way).
+    pub frames_truncated: u32,
+    /// Step frames the injector sent after the next one.
+    pub frames_reordered: u32,
+    /// Reboots the injector caused.
+    pub resets_injected: u32,
+    /// Frames lost to the injected silence.
+    pub frames_silenced: u32,
 }
 
 /// Both ends' counts, for `summary.json`.

@@ -66,6 +66,11 @@ pub trait Transport {
     /// Receives the next frame the far end sent, delimiter included, as the
     /// link delivered it (blocking).
     fn recv_frame(&mut self) -> io::Result<Vec<u8>>;
+    /// How long a board needs after acknowledging `Reboot` before it
+    /// listens again (none in-process).
+    fn reboot_settle(&self) -> std::time::Duration {
+        std::time::Duration::from_millis(200)
+    }
 }
 
 impl<T: Transport + ?Sized> Transport for Box<T> {
@@ -76,6 +81,10 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
     fn recv_frame(&mut self) -> io::Result<Vec<u8>> {
         (**self).recv_frame()
     }
+
+    fn reboot_settle(&self) -> std::time::Duration {
+        (**self).reboot_settle()
+    }
 }
 
 impl<T: Transport + ?Sized> Transport for &mut T {
@@ -85,6 +94,10 @@ impl<T: Transport + ?Sized> Transport for &mut T {
 
     fn recv_frame(&mut self) -> io::Result<Vec<u8>> {
         (**self).recv_frame()
+    }
+
+    fn reboot_settle(&self) -> std::time::Duration {
+        (**self).reboot_settle()
     }
 }
 
@@ -122,9 +135,22 @@ impl<const N: usize> Transport for InProcess<N> {
     fn send(&mut self, bytes: &[u8]) -> io::Result<Sent> {
         self.scratch.clear();
         // Writing into a Vec cannot fail.
-        let _ = self.node.receive(bytes, &mut self.scratch);
+        // Frame by frame, so a `Reboot` takes effect where a board's
+        // would: the frames after it reach the fresh node.
+        for frame in bytes.split_inclusive(|b| *b == 0) {
+            let _ = self.node.receive(frame, &mut self.scratch);
+            if self.node.reboot_requested() {
+                let boot = self.node.boot() + 1;
+                *self.node = HilNode::new();
+                self.node.set_boot(boot);
+            }
+        }
         self.outbox.extend(&self.scratch);
         Ok(Sent::faithful(bytes))
+    }
+
+    fn reboot_settle(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
     }
 
     fn recv_frame(&mut self) -> io::Result<Vec<u8>> {

@@ -55,6 +55,7 @@ impl<const N: usize> Firmware for Direct<N> {
         Ok(StepResult {
             output: Some(output),
             delivered: true,
+            not_ready: false,
         })
     }
 
@@ -81,6 +82,20 @@ pub(super) struct Linked {
     client: Client,
     faults: LinkFaults,
     particle_capacity: u32,
+    /// What `start` sent, to send again after the firmware reset.
+    setup: Option<Setup>,
+    /// Host step minus firmware `seq` (the firmware counts from its last
+    /// reset).
+    offset: u32,
+    /// The firmware's boot number at the last hello.
+    boot: u32,
+}
+
+struct Setup {
+    cfg: AppConfig,
+    bounds: Bounds,
+    landmarks: Vec<Landmark>,
+    plan: Plan<MAX_PLAN>,
 }
 
 impl Linked {
@@ -89,7 +104,25 @@ impl Linked {
             client,
             faults,
             particle_capacity: 0,
+            setup: None,
+            offset: 0,
+            boot: 0,
         }
+    }
+
+    /// The firmware lost its set-up at host step `k`: hello (a new boot
+    /// number confirms a reset), set it up again, and count the firmware's
+    /// steps from the next one.
+    fn recover(&mut self, k: u32) -> Result<(), SimError> {
+        let hello = self.client.hello()?;
+        self.boot = hello.boot;
+        if let Some(s) = &self.setup {
+            self.client
+                .start(&s.cfg, &s.bounds, &s.landmarks, &s.plan)?;
+        }
+        self.client.note_reboot();
+        self.offset = k;
+        Ok(())
     }
 }
 
@@ -116,15 +149,32 @@ impl Firmware for Linked {
             });
         }
         self.client.start(cfg, bounds, landmarks, plan)?;
+        self.boot = hello.boot;
+        self.setup = Some(Setup {
+            cfg: *cfg,
+            bounds: *bounds,
+            landmarks: landmarks.to_vec(),
+            plan: plan.clone(),
+        });
         Ok(())
     }
 
-    fn step(&mut self, input: StepInput) -> Result<StepResult, SimError> {
-        Ok(self.client.step(input)?)
+    fn step(&mut self, mut input: StepInput) -> Result<StepResult, SimError> {
+        let k = input.seq;
+        input.seq = k.wrapping_sub(self.offset);
+        let res = self.client.step(input)?;
+        if res.not_ready {
+            self.recover(k)?;
+        }
+        Ok(res)
     }
 
     fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError> {
-        Ok(self.client.particles(seq)?)
+        let snap = self.client.particles(seq.wrapping_sub(self.offset))?;
+        Ok(snap.map(|mut s| {
+            s.step = seq;
+            s
+        }))
     }
 
     fn report(&mut self) -> Option<LinkReport> {

@@ -74,23 +74,36 @@ impl Cycles {
 
     /// Ticks since [`Cycles::start`].
     pub fn now(&self) -> u64 {
-        // With interrupts off the count cannot be bumped under us; a wrap
-        // that happened but is not yet counted shows as a pending SysTick.
-        cortex_m::interrupt::free(|_| {
-            let wraps = u64::from(WRAPS.load(Ordering::Relaxed));
-            let before = SYST::get_current();
-            if SCB::is_pendst_pending() {
-                // The wrap happened before this check, so a value read now
-                // is from the new period.
-                let after = SYST::get_current();
-                (wraps + 1) * PERIOD + u64::from(RELOAD - after)
-            } else {
-                // No wrap before the check, so `before` is from the period
-                // `wraps` counts.
-                wraps * PERIOD + u64::from(RELOAD - before)
-            }
-        })
+        now_ticks()
     }
+}
+
+/// Instructions since [`Cycles::start`] under `-icount shift=0`, to the
+/// tick (40 instructions), wrapping at 2^32: the HIL node's step counter
+/// (`HilNode::set_step_counter`). 0 before SysTick is started.
+pub fn instructions() -> u32 {
+    now_ticks().wrapping_mul(INSTRUCTIONS_PER_TICK) as u32
+}
+
+/// Ticks since [`Cycles::start`] (a free function: it reads only SysTick
+/// and the wrap count).
+fn now_ticks() -> u64 {
+    // With interrupts off the count cannot be bumped under us; a wrap
+    // that happened but is not yet counted shows as a pending SysTick.
+    cortex_m::interrupt::free(|_| {
+        let wraps = u64::from(WRAPS.load(Ordering::Relaxed));
+        let before = SYST::get_current();
+        if SCB::is_pendst_pending() {
+            // The wrap happened before this check, so a value read now
+            // is from the new period.
+            let after = SYST::get_current();
+            (wraps + 1) * PERIOD + u64::from(RELOAD - after)
+        } else {
+            // No wrap before the check, so `before` is from the period
+            // `wraps` counts.
+            wraps * PERIOD + u64::from(RELOAD - before)
+        }
+    })
 }
 
 #[exception]

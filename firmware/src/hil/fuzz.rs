@@ -1,0 +1,198 @@
+//! The fuzz campaign's entry points: what `fuzz/fuzz_targets/*` hand their
+//! input to, and what `tests/tests/fuzz_corpus.rs` feeds every committed
+//! corpus file through on stable Rust, so the corpus is a regression suite.
+//!
+//! Each function takes arbitrary bytes and **panics when a property
+//! fails** (that is how a fuzzer sees a failure); nothing else here may
+//! panic. Behind the `fuzz` feature: no board links it.
+//!
+//! - [`hil_node`]: bytes, in chunks the first byte chooses, into a
+//!   configured [`HilNode`]; every answer must be a well-formed frame.
+//! - [`host_frames`]: bytes into the frame accumulator the node decodes
+//!   with; every message decoded must encode again and decode to itself.
+//! - [`config`]: bytes as the postcard body of a [`WireConfig`]; whatever
+//!   decodes and passes [`AppConfig::validate`] must configure a node that
+//!   then sets up and steps without panicking and answers in frames.
+//!
+//! # Examples
+//!
+//! ```
+//! firmware::hil::fuzz::hil_node(b"\x07garbage\x00more");
+//! firmware::hil::fuzz::host_frames(&[0, 1, 2, 0, 0xff]);
+//! firmware::hil::fuzz::config(&[0; 40]);
+//! ```
+
+use super::{app_config, wire_config, HilNode};
+use crate::app::AppConfig;
+use hil_protocol::{
+    decode_host, encode_host, DeviceMsg, FeedResult, FrameAccumulator, HostMsg, StepInput,
+    WireConfig, WireDetection, WireLandmark, WirePlanHeader, MAX_FRAME_LEN,
+};
+
+/// The node the targets drive: small, so a run is fast.
+pub type FuzzNode = HilNode<16, 8, 8>;
+
+/// An answer sink that decodes everything the node writes and panics on
+/// the first frame that is not a well-formed [`DeviceMsg`].
+#[derive(Default)]
+pub struct AnswerCheck {
+    rx: FrameAccumulator<MAX_FRAME_LEN>,
+    /// Answers decoded.
+    pub answers: u32,
+}
+
+impl embedded_io::ErrorType for AnswerCheck {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_io::Write for AnswerCheck {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        let mut window = buf;
+        loop {
+            window = match self.rx.feed::<DeviceMsg>(window) {
+                FeedResult::Consumed => break,
+                FeedResult::Success { remaining, .. } => {
+                    self.answers += 1;
+                    remaining
+                }
+                FeedResult::Error { error, .. } => panic!("malformed answer frame: {error:?}"),
+            };
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+fn send(node: &mut FuzzNode, msg: &HostMsg, out: &mut AnswerCheck) {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    if let Ok(n) = encode_host(msg, &mut buf) {
+        let before = out.answers;
+        let Ok(()) = node.receive(&buf[..n], out);
+        assert_eq!(out.answers, before + 1, "a frame drew no answer");
+    }
+}
+
+/// Sets `node` up with `cfg`, a four-landmark map and an idle plan.
+fn set_up(node: &mut FuzzNode, cfg: WireConfig, out: &mut AnswerCheck) {
+    send(node, &HostMsg::Configure(cfg), out);
+    send(
+        node,
+        &HostMsg::ClearMap {
+            bounds: [-10.0, 10.0, -10.0, 10.0],
+        },
+        out,
+    );
+    let mut landmarks = heapless::Vec::new();
+    for i in 0..4u16 {
+        let _ = landmarks.push(WireLandmark {
+            id: i,
+            x: f32::from(i) * 2.0 - 3.0,
+            y: 3.0 - f32::from(i),
+            class: (i % 3) as u8,
+        });
+    }
+    send(
+        node,
+        &HostMsg::AddLandmarks {
+            first: 0,
+            landmarks,
+        },
+        out,
+    );
+    send(node, &HostMsg::SetPlan(WirePlanHeader::Idle), out);
+    send(node, &HostMsg::Reset, out);
+}
+
+fn default_config() -> WireConfig {
+    wire_config(&AppConfig {
+        particles: 16,
+        ..AppConfig::default()
+    })
+}
+
+/// Arbitrary bytes, in chunks of the first byte's size, into a configured
+/// node: it must not panic, and every answer must decode.
+pub fn hil_node(data: &[u8]) {
+    let Some((&chunk, bytes)) = data.split_first() else {
+        return;
+    };
+    let chunk = usize::from(chunk).max(1);
+    let mut node = FuzzNode::new();
+    let mut out = AnswerCheck::default();
+    set_up(&mut node, default_config(), &mut out);
+    for piece in bytes.chunks(chunk) {
+        let Ok(()) = node.receive(piece, &mut out);
+    }
+}
+
+/// Arbitrary bytes into the node's frame accumulator: every message that
+/// decodes must encode again and decode from that to itself.
+pub fn host_frames(data: &[u8]) {
+    let mut rx = FrameAccumulator::<MAX_FRAME_LEN>::new();
+    let mut window = data;
+    loop {
+        window = match rx.feed::<HostMsg>(window) {
+            FeedResult::Consumed => break,
+            FeedResult::Success { msg, remaining } => {
+                let mut buf = [0u8; MAX_FRAME_LEN];
+                let n = match encode_host(&msg, &mut buf) {
+                    Ok(n) => n,
+                    Err(e) => panic!("a decoded message does not encode: {e:?}"),
+                };
+                match decode_host(&mut buf[..n]) {
+                    // NaN floats compare unequal: compare the encodings.
+                    Ok(again) => {
+                        let mut buf2 = [0u8; MAX_FRAME_LEN];
+                        let m = encode_host(&again, &mut buf2).unwrap_or(0);
+                        let mut buf1 = [0u8; MAX_FRAME_LEN];
+                        let k = encode_host(&msg, &mut buf1).unwrap_or(0);
+                        assert_eq!(buf1[..k], buf2[..m], "the round trip changed the message");
+                    }
+                    Err(e) => panic!("a re-encoded message does not decode: {e:?}"),
+                }
+                remaining
+            }
+            FeedResult::Error { remaining, .. } => remaining,
+        };
+    }
+}
+
+/// Arbitrary bytes as a [`WireConfig`]'s postcard body: a configuration
+/// the firmware accepts must run set-up and three steps without a panic.
+pub fn config(data: &[u8]) {
+    let Ok((wire, _)) = postcard::take_from_bytes::<WireConfig>(data) else {
+        return;
+    };
+    if let Some(c) = app_config(&wire) {
+        // The conversion is lossless both ways for what it accepts.
+        assert!(
+            app_config(&wire_config(&c)).is_some(),
+            "a configuration does not convert back"
+        );
+    }
+    let mut node = FuzzNode::new();
+    let mut out = AnswerCheck::default();
+    set_up(&mut node, wire, &mut out);
+    for seq in 1..=3u32 {
+        let mut detections = heapless::Vec::new();
+        for (i, b) in [0.3f32, -1.2, 2.5].iter().enumerate() {
+            let _ = detections.push(WireDetection {
+                bearing_rad: *b,
+                class: (i % 3) as u8,
+                landmark_id: Some(i as u16),
+            });
+        }
+        let step = StepInput {
+            seq,
+            dt_s: 0.1,
+            left_ticks: 40 * seq as i32,
+            right_ticks: 38 * seq as i32,
+            sensor_error: None,
+            detections,
+        };
+        send(&mut node, &HostMsg::Step(step), &mut out);
+    }
+}
