@@ -43,6 +43,16 @@ pub struct Summary {
     pub final_heading_error_deg: f64,
     /// Mean wall time of one firmware step on this host, microseconds.
     pub mean_step_us: f64,
+    /// Mean of the target's own measure of a step (`step_cycles`: DWT
+    /// cycles on a board, instructions in QEMU) over the answered steps
+    /// that carry one; `None` where the target measures nothing (sil,
+    /// direct).
+    pub target_cycles_per_step: Option<f64>,
+    /// That mean as a share of a core at the run's control rate (`1/dt`),
+    /// at 84 MHz (the NUCLEO-F401RE's clock).
+    pub target_core_share_84mhz: Option<f64>,
+    /// The same at 168 MHz (an STM32F4 at its fastest).
+    pub target_core_share_168mhz: Option<f64>,
     /// Whether the plan finished (chosen and specific modes).
     pub plan_completed: bool,
     /// Mean detections per step.
@@ -90,6 +100,13 @@ impl Summary {
             (tail.iter().map(|s| f(s).powi(2)).sum::<f64>() / tail.len() as f64).sqrt()
         };
         let last = steps.last();
+        let measured: Vec<f64> = steps
+            .iter()
+            .filter(|s| s.step_cycles > 0)
+            .map(|s| f64::from(s.step_cycles))
+            .collect();
+        let cycles =
+            (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64);
         Summary {
             mode: rec.mode.clone(),
             seed: rec.seed,
@@ -107,6 +124,9 @@ impl Summary {
             final_heading_error_deg: last
                 .map_or(f64::NAN, |s| f64::from(s.heading_error_rad).to_degrees()),
             mean_step_us: steps.iter().map(|s| s.step_us).sum::<f64>() / steps.len().max(1) as f64,
+            target_cycles_per_step: cycles,
+            target_core_share_84mhz: cycles.map(|c| c / (84e6 * f64::from(cfg.dt))),
+            target_core_share_168mhz: cycles.map(|c| c / (168e6 * f64::from(cfg.dt))),
             plan_completed,
             mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
                 / steps.len().max(1) as f64,

@@ -59,6 +59,11 @@ pub struct StepRecord {
     pub goal: Option<(f32, f32)>,
     /// Wall time the firmware step took on the host, microseconds.
     pub step_us: f64,
+    /// The step's time as the target measured it (`StepOutput::step_cycles`:
+    /// DWT cycles on a board, instructions in QEMU), 0 when unmeasured or
+    /// unanswered. Not in `trace.csv`, which is equal across targets; in
+    /// `summary.json`.
+    pub step_cycles: u32,
 }
 
 /// The particle cloud at one moment.

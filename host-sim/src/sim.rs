@@ -314,6 +314,10 @@ fn row(obs: Observed, last: Option<&StepOutput>, answered: bool) -> StepRecord {
         drive_mode: last.and_then(|o| DriveMode::from_u8(o.drive_mode)),
         goal,
         step_us,
+        step_cycles: match last {
+            Some(o) if answered => o.step_cycles,
+            _ => 0,
+        },
     }
 }
 

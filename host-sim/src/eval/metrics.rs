@@ -189,6 +189,7 @@ mod tests {
             drive_mode: None,
             goal: None,
             step_us: 1.0,
+            step_cycles: 0,
         }
     }
 

@@ -293,6 +293,7 @@ mod tests {
                 drive_mode: Some(firmware::app::DriveMode::Tracking),
                 goal: None,
                 step_us: 50.0,
+                step_cycles: 0,
             });
             if k % 50 == 0 || k == steps {
                 snapshots.push(cloud(
