@@ -261,6 +261,14 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
                 if (cfg.particles as usize) > N {
                     return self.error(ErrorCode::Capacity, N as u32, out);
                 }
+                // KLD sampling clamps its particle count to
+                // [min_particles, min(max_particles, N)]: a floor above the
+                // capacity would make that range empty (found by the
+                // `config` fuzz target, fuzz/corpus/config/kld-min-above-capacity).
+                let f = &cfg.filter;
+                if f.kld.enabled && (f.kld.min_particles as usize) > N {
+                    return self.error(ErrorCode::Capacity, N as u32, out);
+                }
                 match self.app.configure(cfg) {
                     Ok(()) => self.ack(msg, out),
                     Err(_) => self.error(ErrorCode::InvalidConfig, 0, out),
