@@ -118,6 +118,9 @@ enum TargetArg {
     /// The cross-compiled firmware in QEMU (mps2-an386, Cortex-M4F) over
     /// its emulated UART.
     Qemu,
+    /// A board on a serial port (--port), the same frames as qemu: the
+    /// NUCLEO's /dev/ttyACM0, or QEMU's UART on a pseudo-terminal.
+    Serial,
     /// The core called directly, no frames (benchmarks, cross-checks).
     Direct,
 }
@@ -131,6 +134,24 @@ struct FirmwareArgs {
     /// The board ELF for --target qemu [default: build it].
     #[arg(long, value_name = "ELF")]
     firmware: Option<PathBuf>,
+    /// The serial port for --target serial, e.g. /dev/ttyACM0.
+    #[arg(long, value_name = "PATH", required_if_eq("target", "serial"))]
+    port: Option<PathBuf>,
+    /// Baud rate for --target serial.
+    #[arg(long, value_name = "N", default_value_t = host_sim::link::serial::DEFAULT_BAUD)]
+    baud: u32,
+    /// Longest silence of the port while an answer is due, seconds
+    /// (--target serial).
+    #[arg(long, value_name = "S", default_value = "5", value_parser = seconds)]
+    timeout: std::time::Duration,
+}
+
+/// A positive number of seconds, at most an hour.
+fn seconds(text: &str) -> Result<std::time::Duration, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s > 0.0 && s <= 3600.0 => Ok(std::time::Duration::from_secs_f64(s)),
+        _ => Err(format!("`{text}` is not a number of seconds in (0, 3600]")),
+    }
 }
 
 impl FirmwareArgs {
@@ -139,6 +160,11 @@ impl FirmwareArgs {
         match self.target {
             TargetArg::Sil => Target::Sil,
             TargetArg::Qemu => Target::Qemu(self.firmware.clone()),
+            TargetArg::Serial => Target::Serial(host_sim::link::SerialOptions {
+                port: self.port.clone().unwrap_or_default(),
+                baud: self.baud,
+                timeout: self.timeout,
+            }),
             TargetArg::Direct => Target::Direct,
         }
     }
@@ -244,7 +270,10 @@ struct Common {
     #[arg(long, value_enum)]
     motor_model: Option<MotorModelArg>,
     /// Faults on the link, e.g. "drop=0.02,flip=0.001,dup=0.01": per frame
-    /// a byte dropped, per byte a bit flipped, per frame sent twice.
+    /// a byte dropped, per byte a bit flipped, per frame sent twice; also
+    /// truncate=P (a frame loses its tail), reorder=P (a step sent after
+    /// the next), reset=P (the board reboots before a step), silence=S
+    /// (once, S seconds of run time with no traffic).
     #[arg(long, value_name = "SPEC")]
     link_faults: Option<String>,
     #[command(flatten)]

@@ -66,6 +66,16 @@ pub struct Summary {
     /// step, microseconds; `null` where this process cannot time it (the
     /// `sil` and `qemu` targets).
     pub filter_us_per_step: Option<f64>,
+    /// Mean of the target's own measure of a step (`step_cycles`: DWT
+    /// cycles on a board, instructions in QEMU) over the answered steps
+    /// that carry one; `None` where the target measures nothing (sil,
+    /// direct).
+    pub target_cycles_per_step: Option<f64>,
+    /// That mean as a share of a core at the run's control rate (`1/dt`),
+    /// at 84 MHz (the NUCLEO-F401RE's clock).
+    pub target_core_share_84mhz: Option<f64>,
+    /// The same at 168 MHz (an STM32F4 at its fastest).
+    pub target_core_share_168mhz: Option<f64>,
     /// Whether the plan finished (chosen and specific modes).
     pub plan_completed: bool,
     /// Mean detections per step.
@@ -119,6 +129,13 @@ impl Summary {
         let bound = pcrb::of_run(rec, cfg);
         let against = pcrb::Against::of(rec, &bound, pcrb::Against::from_step(cfg.kidnap_at));
         let some = |v: f64| (against.steps > 0).then_some(v);
+        let measured: Vec<f64> = steps
+            .iter()
+            .filter(|s| s.step_cycles > 0)
+            .map(|s| f64::from(s.step_cycles))
+            .collect();
+        let cycles =
+            (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64);
         Summary {
             mode: rec.mode.clone(),
             seed: rec.seed,
@@ -144,6 +161,9 @@ impl Summary {
                 .map_or(f64::NAN, |s| f64::from(s.heading_error_rad).to_degrees()),
             mean_step_us: steps.iter().map(|s| s.step_us).sum::<f64>() / steps.len().max(1) as f64,
             filter_us_per_step: None,
+            target_cycles_per_step: cycles,
+            target_core_share_84mhz: cycles.map(|c| c / (84e6 * f64::from(cfg.dt))),
+            target_core_share_168mhz: cycles.map(|c| c / (168e6 * f64::from(cfg.dt))),
             plan_completed,
             mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
                 / steps.len().max(1) as f64,

@@ -7,6 +7,8 @@
 //!   processor.
 //! - [`Target::Qemu`]: the cross-compiled board firmware in QEMU, over its
 //!   emulated UART.
+//! - [`Target::Serial`]: a board on a serial port (or QEMU's UART on a
+//!   pseudo-terminal), the same frames as `qemu`.
 //! - [`Target::Direct`]: the core's `App` called directly through the
 //!   simulated hardware traits, no frames (for benchmarks, and as a
 //!   cross-check that the link changes nothing).
@@ -19,7 +21,9 @@
 
 use crate::config::{Mode, SimConfig, MAX_PARTICLES, MAX_PLAN};
 use crate::dataset::{Dataset, DetectionLine, Header, MapLine, StepLine};
-use crate::link::{Client, InProcess, LinkFaults, LinkReport, QemuTransport};
+use crate::link::{
+    Client, InProcess, LinkFaults, LinkReport, QemuTransport, SerialOptions, SerialTransport,
+};
 use crate::record::{DetectionRecord, RunRecord, StepRecord};
 use crate::world::{stream_seed, World};
 use firmware::app::{AppConfig, DriveMode, InitMode};
@@ -55,6 +59,8 @@ pub enum Target {
     Sil,
     /// The board firmware in QEMU; `None` builds it.
     Qemu(Option<PathBuf>),
+    /// A board on a serial port.
+    Serial(SerialOptions),
 }
 
 impl Target {
@@ -64,6 +70,7 @@ impl Target {
             Target::Direct => "direct",
             Target::Sil => "sil",
             Target::Qemu(_) => "qemu",
+            Target::Serial(_) => "serial",
         }
     }
 }
@@ -204,6 +211,11 @@ fn with_firmware<T: Send>(
                         // the transport) is dropped, on success or error.
                         body(&mut Linked::new(client, faults))
                     }
+                    Target::Serial(port) => {
+                        let port = SerialTransport::open(port).map_err(SimError::Serial)?;
+                        let client = Client::new(Box::new(port), link_faults);
+                        body(&mut Linked::new(client, faults))
+                    }
                 }
             })
             .map_err(SimError::Thread)?
@@ -306,6 +318,10 @@ fn row(obs: Observed, last: Option<&StepOutput>, answered: bool) -> StepRecord {
         drive_mode: last.and_then(|o| DriveMode::from_u8(o.drive_mode)),
         goal,
         step_us,
+        step_cycles: match last {
+            Some(o) if answered => o.step_cycles,
+            _ => 0,
+        },
     }
 }
 
@@ -339,7 +355,7 @@ fn header(cfg: &SimConfig, opts: &RunOptions) -> Header {
         link_faults: opts
             .faults
             .filter(LinkFaults::any)
-            .map(|f| format!("drop={},flip={},dup={}", f.drop, f.flip, f.dup))
+            .map(|f| f.spec())
             .unwrap_or_default(),
         config: cfg.clone(),
     }
