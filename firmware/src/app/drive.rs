@@ -102,8 +102,13 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
             self.scanning = !localised;
         }
         // A localised camera robot whose cloud spread (no landmark in view
-        // for a while) looks around before it drives on.
-        let spread = estimate.position_sigma();
+        // for a while) looks around before it drives on. The cloud's own
+        // spread counts, not only the reported (refined) estimate's: the
+        // refinement's covariance can stay tight on a colour-only track
+        // the particles no longer support.
+        let spread = estimate
+            .position_sigma()
+            .max(self.filter.cloud_estimate().position_sigma());
         if self.camera_view && localised {
             if spread >= LOOK_SPREAD_M {
                 self.looking = true;

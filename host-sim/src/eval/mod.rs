@@ -109,6 +109,12 @@ pub struct EvalArgs {
     /// e.g. `docs/ACCURACY.md`.
     #[arg(long, value_name = "FILE")]
     pub markdown: Option<PathBuf>,
+    /// The generated block of `--markdown` to rewrite: between
+    /// `<!-- BEGIN generated:NAME -->` and its END marker (`docs/ACCURACY.md`
+    /// has `accuracy` for the tuning seeds 1–200 and `accuracy-report` for
+    /// the report seeds 1001–1200).
+    #[arg(long, value_name = "NAME", default_value = ACCURACY_BLOCK)]
+    pub block: String,
 }
 
 impl Default for EvalArgs {
@@ -124,6 +130,7 @@ impl Default for EvalArgs {
             out: PathBuf::from("out/eval"),
             quiet: false,
             markdown: None,
+            block: ACCURACY_BLOCK.to_string(),
         }
     }
 }
@@ -203,7 +210,7 @@ pub fn eval_main(args: &EvalArgs) -> Result<String, EvalError> {
     )?;
     if let Some(doc) = &args.markdown {
         let body = format!("{}\n{}", report::tables(&all), report::failures(&all));
-        crate::docs::rewrite(doc, ACCURACY_BLOCK, &body)?;
+        crate::docs::rewrite(doc, &args.block, &body)?;
     }
     let figures = plot_all(dir, &scenarios, &results)?;
     let converged: usize = all.iter().map(|s| s.converged).sum();
@@ -328,7 +335,7 @@ mod tests {
             jobs: Some(2),
             out: out.clone(),
             quiet: true,
-            markdown: None,
+            ..EvalArgs::default()
         };
         let line = eval_main(&args).unwrap();
         assert!(line.contains("4 runs") && !line.contains('\n'), "{line}");
