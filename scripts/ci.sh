@@ -53,7 +53,8 @@ if [ "$quick" = 0 ]; then
   step "board firmware: nucleo-f401re (release, warnings denied, size budget)"
   (cd firmware/boards/nucleo-f401re && cargo fmt --check && \
     cargo clippy --release --locked -- -D warnings && \
-    cargo clippy --release --locked --features hil-link -- -D warnings)
+    cargo clippy --release --locked --features hil-link -- -D warnings && \
+    cargo clippy --release --locked --features camera-i2c -- -D warnings)
   scripts/board-size-check.sh nucleo-f401re
 
   step "fuzz targets build (the campaign: scripts/fuzz-campaign.sh)"
