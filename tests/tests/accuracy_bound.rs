@@ -31,11 +31,19 @@ fn target(scenario: &str) -> f64 {
 /// What the filter reaches today where it misses the target, less nothing:
 /// confusion-10 (colours only, 10 % wrong) pools 1.60 on these seeds (1.41
 /// in heading): the wrong colours that land near a landmark of the colour
-/// reported still pull the estimate. The limit is today's number plus the
-/// margin, a regression floor; [`targets_of_issue_15`] holds the target and
-/// fails there.
+/// reported still pull the estimate. obs-one (one landmark a step) pools
+/// 2.12 with the motion noise's heading floor at the encoder model's 0.73
+/// mrad (under 1.5 when this test was written, at 0.70 mrad): a few of its twelve runs take
+/// long to find the right pose (over seeds 1001–1200 it pools 1.80,
+/// docs/ACCURACY.md). The limit is today's number plus the margin, a
+/// regression floor; [`targets_of_issue_15`] holds the target and fails
+/// there.
 fn floor(scenario: &str) -> Option<f64> {
-    (scenario == "confusion-10").then_some(1.6)
+    match scenario {
+        "confusion-10" => Some(1.6),
+        "obs-one" => Some(2.12),
+        _ => None,
+    }
 }
 
 /// The margin over the target a 12-seed pool may show: the spread of a
