@@ -123,9 +123,11 @@ fn fingerprint<T: Transport + 'static>(link: Shared<T>, setup: &Setup) -> Vec<St
     let mut out = vec![format!("{:?}", c.particles(0).expect("particles"))];
     for seq in 1..=STEPS {
         let r = c.step(input(seq, &setup.landmarks)).expect("step");
-        // What the link did to the set-up is no part of the state.
+        // What the link did to the set-up is no part of the state, nor is
+        // the target's own clock (`step_cycles`: QEMU counts, sil does not).
         let output = r.output.map(|o| StepOutput {
             dropped_frames: 0,
+            step_cycles: 0,
             ..o
         });
         out.push(format!("{output:?}"));
