@@ -15,6 +15,26 @@ pub fn run_sil(cfg: &SimConfig) -> (RunRecord, Summary) {
     (rec, summary)
 }
 
+/// The default configuration with `steps` steps from `seed`.
+pub fn cfg(steps: u32, seed: u64) -> SimConfig {
+    SimConfig {
+        steps,
+        seed,
+        ..SimConfig::default()
+    }
+}
+
+/// Runs a configuration on `target`, over a faulty link if `faults` says so.
+pub fn run_on(
+    cfg: &SimConfig,
+    target: host_sim::sim::Target,
+    faults: Option<host_sim::link::LinkFaults>,
+) -> host_sim::sim::RunOutput {
+    let opts = host_sim::sim::RunOptions { target, faults };
+    host_sim::sim::run_with(cfg, &opts, &mut |_, _| {})
+        .unwrap_or_else(|e| panic!("run failed: {e}"))
+}
+
 /// Whether we run in CI (`CI` set to anything but empty, `0` or `false`),
 /// where a missing QEMU is an error.
 pub fn in_ci() -> bool {

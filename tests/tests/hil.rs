@@ -6,24 +6,12 @@
 //! The QEMU tests skip loudly without `qemu-system-arm` unless `CI` is set
 //! (`scripts/ensure-qemu.sh` installs it); in CI they must run.
 
-use host_sim::config::SimConfig;
 use host_sim::link::LinkFaults;
 use host_sim::output::{trace_csv, Summary};
 use host_sim::qemu;
-use host_sim::sim::{self, RunOptions, RunOutput, Target};
+use host_sim::sim::{self, Target};
 
-fn cfg(steps: u32, seed: u64) -> SimConfig {
-    SimConfig {
-        steps,
-        seed,
-        ..SimConfig::default()
-    }
-}
-
-fn run(cfg: &SimConfig, target: Target, faults: Option<LinkFaults>) -> RunOutput {
-    sim::run_with(cfg, &RunOptions { target, faults }, &mut |_, _| {})
-        .unwrap_or_else(|e| panic!("run failed: {e}"))
-}
+use tests::{cfg, run_on as run};
 
 fn qemu_target() -> Option<Target> {
     let dir = tests::qemu_release_dir("HIL")?;

@@ -5,24 +5,12 @@
 //!
 //! Skips loudly without `qemu-system-arm` unless `CI` is set.
 
-use host_sim::config::SimConfig;
 use host_sim::link::{LinkFaults, SerialOptions};
 use host_sim::output::trace_csv;
 use host_sim::qemu::{self, QemuOptions, QemuPty};
-use host_sim::sim::{self, RunOptions, RunOutput, Target};
+use host_sim::sim::Target;
 
-fn cfg(steps: u32, seed: u64) -> SimConfig {
-    SimConfig {
-        steps,
-        seed,
-        ..SimConfig::default()
-    }
-}
-
-fn run(cfg: &SimConfig, target: Target, faults: Option<LinkFaults>) -> RunOutput {
-    sim::run_with(cfg, &RunOptions { target, faults }, &mut |_, _| {})
-        .unwrap_or_else(|e| panic!("run failed: {e}"))
-}
+use tests::{cfg, run_on as run};
 
 fn board() -> Option<QemuPty> {
     let dir = tests::qemu_release_dir("serial over a pty")?;
