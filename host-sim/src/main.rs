@@ -118,6 +118,10 @@ enum TargetArg {
     /// The cross-compiled firmware in QEMU (mps2-an386, Cortex-M4F) over
     /// its emulated UART.
     Qemu,
+    /// The cross-compiled firmware for the Cortex-M0 (qemu-microbit:
+    /// nRF51822, soft float, 16 KB RAM) in QEMU's microbit over its UART.
+    #[value(name = "qemu-m0")]
+    QemuM0,
     /// A board on a serial port (--port), the same frames as qemu: the
     /// NUCLEO's /dev/ttyACM0, or QEMU's UART on a pseudo-terminal.
     Serial,
@@ -131,7 +135,7 @@ struct FirmwareArgs {
     /// Where the firmware runs [default: sil].
     #[arg(long, value_enum, default_value = "sil")]
     target: TargetArg,
-    /// The board ELF for --target qemu [default: build it].
+    /// The board ELF for --target qemu or qemu-m0 [default: build it].
     #[arg(long, value_name = "ELF")]
     firmware: Option<PathBuf>,
     /// The serial port for --target serial, e.g. /dev/ttyACM0.
@@ -160,6 +164,7 @@ impl FirmwareArgs {
         match self.target {
             TargetArg::Sil => Target::Sil,
             TargetArg::Qemu => Target::Qemu(self.firmware.clone()),
+            TargetArg::QemuM0 => Target::QemuM0(self.firmware.clone()),
             TargetArg::Serial => Target::Serial(host_sim::link::SerialOptions {
                 port: self.port.clone().unwrap_or_default(),
                 baud: self.baud,

@@ -7,6 +7,8 @@
 //!   processor.
 //! - [`Target::Qemu`]: the cross-compiled board firmware in QEMU, over its
 //!   emulated UART.
+//! - [`Target::QemuM0`]: the Cortex-M0 board firmware (soft float, 16 KB
+//!   of RAM) in QEMU's microbit, over its emulated UART.
 //! - [`Target::Serial`]: a board on a serial port (or QEMU's UART on a
 //!   pseudo-terminal), the same frames as `qemu`.
 //! - [`Target::Direct`]: the core's `App` called directly through the
@@ -59,6 +61,9 @@ pub enum Target {
     Sil,
     /// The board firmware in QEMU; `None` builds it.
     Qemu(Option<PathBuf>),
+    /// The Cortex-M0 board firmware (`qemu-microbit`) in QEMU's microbit;
+    /// `None` builds it.
+    QemuM0(Option<PathBuf>),
     /// A board on a serial port.
     Serial(SerialOptions),
 }
@@ -70,6 +75,7 @@ impl Target {
             Target::Direct => "direct",
             Target::Sil => "sil",
             Target::Qemu(_) => "qemu",
+            Target::QemuM0(_) => "qemu-m0",
             Target::Serial(_) => "serial",
         }
     }
@@ -196,16 +202,18 @@ fn with_firmware<T: Send>(
                             faults,
                         ))
                     }
-                    Target::Qemu(elf) => {
+                    Target::Qemu(elf) | Target::QemuM0(elf) => {
+                        let spec = match &opts.target {
+                            Target::QemuM0(_) => &crate::qemu::M0,
+                            _ => &crate::qemu::M4F,
+                        };
                         let elf = match elf {
                             Some(p) => p.clone(),
-                            None => crate::qemu::build_firmware(true).map_err(SimError::Qemu)?,
+                            None => crate::qemu::build_firmware_of(spec, true)
+                                .map_err(SimError::Qemu)?,
                         };
-                        let board = crate::qemu::QemuBoard::launch(
-                            &elf,
-                            &crate::qemu::QemuOptions::default(),
-                        )
-                        .map_err(SimError::Qemu)?;
+                        let board = crate::qemu::QemuBoard::launch(&elf, &spec.node_options())
+                            .map_err(SimError::Qemu)?;
                         let client = Client::new(Box::new(QemuTransport(board)), link_faults);
                         // The board is killed when the client (and with it
                         // the transport) is dropped, on success or error.

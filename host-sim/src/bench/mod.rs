@@ -71,7 +71,10 @@ pub use budgets::{
 pub use elf::{elf32_sections, elf_sizes, ElfError, ElfFormat, ElfSizes};
 pub use error::BenchError;
 pub use host::{host_memory, run_host, HostMemory, HostRun, Totals, HOST_CAPACITIES};
-pub use qemu::{board_target_dir, build_board, run_qemu_bench, QemuCase, QemuReport, BENCH_BIN};
+pub use qemu::{
+    board_target_dir, build_board, build_m0_board, run_qemu_bench, run_qemu_bench_on, QemuCase,
+    QemuReport, BENCH_BIN,
+};
 pub use scenario::{Sensing, LANDMARKS, WARMUP_STEPS};
 
 /// Where the benchmark runs.
@@ -82,6 +85,10 @@ pub enum BenchTarget {
     Host,
     /// The Cortex-M4F in QEMU, instructions (deterministic).
     Qemu,
+    /// The Cortex-M0 build (thumbv6m, soft float) in QEMU, instructions
+    /// (deterministic; run on mps2-an385 for its RAM).
+    #[value(name = "qemu-m0")]
+    QemuM0,
 }
 
 impl BenchTarget {
@@ -90,6 +97,7 @@ impl BenchTarget {
         match self {
             BenchTarget::Host => "host",
             BenchTarget::Qemu => "qemu",
+            BenchTarget::QemuM0 => "qemu-m0",
         }
     }
 }
@@ -260,6 +268,6 @@ pub fn bench_main(args: &BenchArgs) -> Result<String, BenchError> {
     args.sensing()?;
     match args.target {
         BenchTarget::Host => host::bench_host(args),
-        BenchTarget::Qemu => qemu::bench_qemu(args),
+        BenchTarget::Qemu | BenchTarget::QemuM0 => qemu::bench_qemu(args),
     }
 }

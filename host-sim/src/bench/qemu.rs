@@ -278,11 +278,31 @@ pub fn build_board(math: MathBackend) -> Result<PathBuf, BenchError> {
     Ok(target_dir.join(qemu::BOARD_TARGET).join("release"))
 }
 
+/// Builds the Cortex-M0 board (`qemu-microbit`, release, every binary) and
+/// returns the directory holding the ELFs.
+pub fn build_m0_board() -> Result<PathBuf, BenchError> {
+    let elf = qemu::build_firmware_of(&qemu::M0, true)?;
+    match elf.parent() {
+        Some(dir) => Ok(dir.to_path_buf()),
+        None => Err(BenchError::Qemu(qemu::QemuError::Missing(elf))),
+    }
+}
+
 /// Boots the board's bench ELF in QEMU (`-icount shift=0`), waits for it to
 /// finish and parses what it printed.
 pub fn run_qemu_bench(elf: &Path) -> Result<QemuReport, BenchError> {
+    run_qemu_bench_on(elf, qemu::Machine::Mps2An386)
+}
+
+/// [`run_qemu_bench`] on `machine` (the M0 board's bench runs on
+/// [`qemu::Machine::Mps2An385`]).
+pub fn run_qemu_bench_on(elf: &Path, machine: qemu::Machine) -> Result<QemuReport, BenchError> {
     const TIMEOUT_S: u64 = 900;
-    let mut board = QemuBoard::launch(elf, &QemuOptions::default())?;
+    let opts = QemuOptions {
+        machine,
+        ..QemuOptions::default()
+    };
+    let mut board = QemuBoard::launch(elf, &opts)?;
     let status = board.wait_timeout(Duration::from_secs(TIMEOUT_S))?;
     let stdout = board.stdout().map_err(BenchError::Stdout)?;
     match status {
@@ -307,14 +327,20 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         return Err(BenchError::QemuTrackingOnly);
     }
     let math = args.math.unwrap_or(MathBackend::Libm);
+    let m0 = args.target == super::BenchTarget::QemuM0;
+    let board = if m0 { &qemu::M0 } else { &qemu::M4F };
     let (elf, node_elf) = match &args.firmware {
-        Some(elf) => (elf.clone(), elf.with_file_name(qemu::BOARD_BIN)),
+        Some(elf) => (elf.clone(), elf.with_file_name(board.node_bin)),
         None => {
-            let dir = build_board(math)?;
-            (dir.join(BENCH_BIN), dir.join(qemu::BOARD_BIN))
+            let dir = if m0 {
+                build_m0_board()?
+            } else {
+                build_board(math)?
+            };
+            (dir.join(BENCH_BIN), dir.join(board.node_bin))
         }
     };
-    let report = run_qemu_bench(&elf)?;
+    let report = run_qemu_bench_on(&elf, board.bench_machine)?;
     if report.math != math {
         return Err(BenchError::WrongMath {
             elf,
@@ -345,7 +371,7 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         let mut v = report.case_json(case);
         if let Value::Object(m) = &mut v {
             let mut top = JsonMap::new();
-            top.insert("target".into(), json!("qemu"));
+            top.insert("target".into(), json!(args.target.name()));
             top.insert("math".into(), json!(report.math.name()));
             top.append(m);
             top.insert(
@@ -384,8 +410,14 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "qemu (Cortex-M4F, -icount shift=0), {} math: {}: \
+        "{} ({}, -icount shift=0), {} math: {}: \
          {:.1} instructions per particle-step",
+        args.target.name(),
+        if m0 {
+            "Cortex-M0 code, thumbv6m soft float, on mps2-an385"
+        } else {
+            "Cortex-M4F"
+        },
         report.math.name(),
         case.label(),
         report.step_instructions_per_particle_step(case)
@@ -435,7 +467,12 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         .iter()
         .map(|(k, v)| format!("{k} {v} B"))
         .collect();
-    let _ = writeln!(s, "size_of on the M4F: {}", sizes.join(", "));
+    let _ = writeln!(
+        s,
+        "size_of on the {}: {}",
+        if m0 { "M0" } else { "M4F" },
+        sizes.join(", ")
+    );
     let _ = writeln!(
         s,
         "size_of on this host: particle_filter_1024 {} B, hil_node_1024_64_64 {} B, \

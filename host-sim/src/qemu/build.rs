@@ -2,7 +2,7 @@
 //! enclosing cargo's environment cleared so the board's own configuration
 //! applies.
 
-use super::{io_err, QemuError, BOARD_BIN, BOARD_DIR, BOARD_TARGET};
+use super::{io_err, BoardSpec, QemuError, M4F};
 use std::ffi::{OsStr, OsString};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -10,9 +10,14 @@ use std::process::Command;
 /// The board package directory, found from this crate's manifest directory
 /// (`host-sim/` or `tests/`, both one level below the repository root).
 pub fn board_dir() -> Result<PathBuf, QemuError> {
+    board_dir_of(&M4F)
+}
+
+/// The package directory of `board`.
+pub fn board_dir_of(board: &BoardSpec) -> Result<PathBuf, QemuError> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
-        .join(BOARD_DIR);
+        .join(board.dir);
     let manifest = dir.join("Cargo.toml");
     if !manifest.is_file() {
         return Err(QemuError::Missing(manifest));
@@ -40,7 +45,17 @@ const CLEARED_ENV: &[&str] = &[
 /// applies. Cargo's output is captured; on failure its stderr is in the
 /// error.
 pub fn build_board(release: bool, features: &[&str], target_dir: &Path) -> Result<(), QemuError> {
-    let dir = board_dir()?;
+    build_board_of(&M4F, release, features, target_dir)
+}
+
+/// [`build_board`] for `board`.
+pub fn build_board_of(
+    board: &BoardSpec,
+    release: bool,
+    features: &[&str],
+    target_dir: &Path,
+) -> Result<(), QemuError> {
+    let dir = board_dir_of(board)?;
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| OsString::from("cargo"));
     let mut cmd = Command::new(&cargo);
     cmd.current_dir(&dir)
@@ -58,7 +73,9 @@ pub fn build_board(release: bool, features: &[&str], target_dir: &Path) -> Resul
     }
     for (key, _) in std::env::vars_os() {
         if key.to_str().is_some_and(|k| {
-            k.starts_with("CARGO_PROFILE_") || k.starts_with("CARGO_TARGET_THUMBV7EM_NONE_EABIHF_")
+            k.starts_with("CARGO_PROFILE_")
+                || k.starts_with("CARGO_TARGET_THUMBV7EM_NONE_EABIHF_")
+                || k.starts_with("CARGO_TARGET_THUMBV6M_NONE_EABI_")
         }) {
             cmd.env_remove(key);
         }
@@ -87,9 +104,14 @@ pub fn build_board(release: bool, features: &[&str], target_dir: &Path) -> Resul
 /// Uses the cargo that runs this process (`$CARGO`) if there is one.
 /// Cargo's output is captured; on failure its stderr is in the error.
 pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
-    let dir = board_dir()?;
-    build_board(release, &[], &dir.join("target"))?;
-    let elf = elf_path(release, BOARD_BIN)?;
+    build_firmware_of(&M4F, release)
+}
+
+/// [`build_firmware`] for `board`: its HIL node's ELF.
+pub fn build_firmware_of(board: &BoardSpec, release: bool) -> Result<PathBuf, QemuError> {
+    let dir = board_dir_of(board)?;
+    build_board_of(board, release, &[], &dir.join("target"))?;
+    let elf = elf_path_of(board, release, board.node_bin)?;
     if elf.is_file() {
         Ok(elf)
     } else {
@@ -99,9 +121,14 @@ pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
 
 /// Where the board build puts binary `bin` (`BOARD_BIN` or `SELFTEST_BIN`).
 pub fn elf_path(release: bool, bin: &str) -> Result<PathBuf, QemuError> {
-    Ok(board_dir()?
+    elf_path_of(&M4F, release, bin)
+}
+
+/// Where `board`'s build puts binary `bin`.
+pub fn elf_path_of(board: &BoardSpec, release: bool, bin: &str) -> Result<PathBuf, QemuError> {
+    Ok(board_dir_of(board)?
         .join("target")
-        .join(BOARD_TARGET)
+        .join(board.target)
         .join(if release { "release" } else { "debug" })
         .join(bin))
 }

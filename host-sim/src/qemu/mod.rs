@@ -35,8 +35,11 @@ mod build;
 mod process;
 mod pty;
 
-pub use build::{board_dir, build_board, build_firmware, elf_path};
-pub use process::{QemuBoard, QemuOptions};
+pub use build::{
+    board_dir, board_dir_of, build_board, build_board_of, build_firmware, build_firmware_of,
+    elf_path, elf_path_of,
+};
+pub use process::{Machine, QemuBoard, QemuOptions};
 pub use pty::QemuPty;
 
 use std::fmt;
@@ -66,6 +69,51 @@ pub const BOARD_TARGET: &str = "thumbv7em-none-eabihf";
 pub const BOARD_BIN: &str = "qemu-mps2-an386";
 /// The board's self-test binary (fixed filter scenario, then a UART echo).
 pub const SELFTEST_BIN: &str = "selftest";
+
+/// A board package that runs in QEMU: where it is, what it builds for, and
+/// on which machine its binaries boot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoardSpec {
+    /// The package, relative to the repository root.
+    pub dir: &'static str,
+    /// Its build target.
+    pub target: &'static str,
+    /// Its HIL node binary.
+    pub node_bin: &'static str,
+    /// The machine the HIL node boots on.
+    pub node_machine: Machine,
+    /// The machine its `bench` binary boots on.
+    pub bench_machine: Machine,
+}
+
+/// The Cortex-M4F board (`--target qemu`).
+pub const M4F: BoardSpec = BoardSpec {
+    dir: BOARD_DIR,
+    target: BOARD_TARGET,
+    node_bin: BOARD_BIN,
+    node_machine: Machine::Mps2An386,
+    bench_machine: Machine::Mps2An386,
+};
+
+/// The Cortex-M0 board (`--target qemu-m0`): the HIL node on the micro:bit
+/// (16 KB of RAM), the bench on mps2-an385 (the same thumbv6m code, 4 MiB).
+pub const M0: BoardSpec = BoardSpec {
+    dir: "firmware/boards/qemu-microbit",
+    target: "thumbv6m-none-eabi",
+    node_bin: "qemu-microbit",
+    node_machine: Machine::Microbit,
+    bench_machine: Machine::Mps2An385,
+};
+
+impl BoardSpec {
+    /// Options that boot this board's HIL node.
+    pub fn node_options(&self) -> QemuOptions {
+        QemuOptions {
+            machine: self.node_machine,
+            ..QemuOptions::default()
+        }
+    }
+}
 
 /// What went wrong launching, building or waiting for the board.
 #[derive(Debug)]
@@ -137,7 +185,7 @@ impl fmt::Display for QemuError {
                 write_stderr(f, stderr)
             }
             QemuError::Build { status, stderr } => {
-                write!(f, "building the {BOARD_BIN} firmware failed ({status})")?;
+                write!(f, "building the board firmware failed ({status})")?;
                 write_stderr(f, stderr)
             }
             QemuError::Missing(path) => write!(f, "{} does not exist", path.display()),

@@ -33,6 +33,33 @@ pub struct QemuOptions {
     pub qemu: Option<PathBuf>,
     /// Extra arguments, appended before `-kernel`.
     pub extra_args: Vec<OsString>,
+    /// The emulated machine (the M4F board's by default).
+    pub machine: Machine,
+}
+
+/// The machines the boards run on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Machine {
+    /// `mps2-an386`, a Cortex-M4F: `qemu-mps2-an386`.
+    #[default]
+    Mps2An386,
+    /// `microbit`, the nRF51822's Cortex-M0 with 16 KB of RAM:
+    /// `qemu-microbit`'s HIL node.
+    Microbit,
+    /// `mps2-an385`, a Cortex-M3 with 4 MiB of RAM: `qemu-microbit`'s bench
+    /// (thumbv6m code, counted the same as on an M0).
+    Mps2An385,
+}
+
+impl Machine {
+    /// QEMU's arguments that select the machine (and its CPU).
+    pub fn args(self) -> &'static [&'static str] {
+        match self {
+            Machine::Mps2An386 => &["-machine", "mps2-an386", "-cpu", "cortex-m4"],
+            Machine::Microbit => &["-machine", "microbit"],
+            Machine::Mps2An385 => &["-machine", "mps2-an385"],
+        }
+    }
 }
 
 impl Default for QemuOptions {
@@ -44,6 +71,7 @@ impl Default for QemuOptions {
             write_timeout: Some(Duration::from_secs(30)),
             qemu: None,
             extra_args: Vec::new(),
+            machine: Machine::default(),
         }
     }
 }
@@ -116,7 +144,8 @@ pub struct QemuBoard {
 }
 
 impl QemuBoard {
-    /// Boots `elf` in QEMU's mps2-an386 and connects to its UART0.
+    /// Boots `elf` in QEMU (the machine of [`QemuOptions::machine`],
+    /// mps2-an386 by default) and connects to its UART.
     ///
     /// QEMU is started as
     /// `qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none
@@ -303,19 +332,17 @@ pub(super) fn spawn(
         }
         None => find_qemu()?,
     };
-    let mut args: Vec<OsString> = [
-        "-machine",
-        "mps2-an386",
-        "-cpu",
-        "cortex-m4",
-        "-display",
-        "none",
-        "-semihosting-config",
-        "enable=on,target=native",
-    ]
-    .iter()
-    .map(OsString::from)
-    .collect();
+    let mut args: Vec<OsString> = opts.machine.args().iter().map(OsString::from).collect();
+    args.extend(
+        [
+            "-display",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+        ]
+        .iter()
+        .map(OsString::from),
+    );
     args.push("-monitor".into());
     match monitor {
         Some(sock) => {
