@@ -50,6 +50,10 @@ if [ "$quick" = 0 ]; then
   (cd firmware/boards/qemu-mps2-an386 && cargo fmt --check && \
     cargo clippy --release --locked -- -D warnings && cargo build --release --locked)
 
+  step "board firmware: qemu-microbit (Cortex-M0; release, warnings denied)"
+  (cd firmware/boards/qemu-microbit && cargo fmt --check && \
+    cargo clippy --release --locked -- -D warnings && cargo build --release --locked)
+
   step "board firmware: nucleo-f401re (release, warnings denied, size budget)"
   (cd firmware/boards/nucleo-f401re && cargo fmt --check && \
     cargo clippy --release --locked -- -D warnings && \

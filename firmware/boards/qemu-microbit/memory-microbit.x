@@ -1,9 +1,12 @@
-/* BBC micro:bit v1 as QEMU's `-machine microbit` models it: an nRF51822 with
-   256 KiB of flash at 0x0000_0000 (the vector table is at 0) and 16 KiB of
-   RAM at 0x2000_0000, which holds data, bss and the stack (cortex-m-rt puts
-   the stack at the top, growing down). README.md has the RAM arithmetic. */
+/* QEMU's `-machine microbit` (nRF51822, Cortex-M0): 256 KiB of flash at
+   0x0000_0000 (the vector table is at 0) and RAM at 0x2000_0000, which holds
+   data, bss and the stack (cortex-m-rt puts the stack at the top, growing
+   down). 32 KiB: the nRF51822's QFAC option, which QEMU models with
+   `-global nrf51-soc.sram-size=32768`; the micro:bit v1's 16 KiB (QFAA)
+   cannot hold the float core's 17 KB of stack beside a filter (README.md
+   has the arithmetic). */
 MEMORY
 {
   FLASH : ORIGIN = 0x00000000, LENGTH = 256K
-  RAM   : ORIGIN = 0x20000000, LENGTH = 16K
+  RAM   : ORIGIN = 0x20000000, LENGTH = 32K
 }

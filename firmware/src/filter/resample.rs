@@ -84,6 +84,11 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Distinct (x, y, θ) bins among the particles with a non-zero count in
     /// `scratch` (saturating at [`KLD_BINS`]).
+    ///
+    /// Never inlined: its bin set is ~20 KB of stack, which would otherwise
+    /// be reserved in every caller's frame (the whole update's) even with
+    /// KLD-sampling off — more than the micro:bit's 16 KB of RAM.
+    #[inline(never)]
     pub(super) fn occupied_bins(&self) -> usize {
         let kld = &self.config.kld;
         let mut set: heapless::index_set::FnvIndexSet<u64, KLD_BINS> =

@@ -42,6 +42,7 @@ pub use build::{
 pub use process::{Machine, QemuBoard, QemuOptions};
 pub use pty::QemuPty;
 
+use std::ffi::OsString;
 use std::fmt;
 use std::fs;
 use std::io;
@@ -82,6 +83,8 @@ pub struct BoardSpec {
     pub node_bin: &'static str,
     /// The machine the HIL node boots on.
     pub node_machine: Machine,
+    /// Extra QEMU arguments for the HIL node's machine.
+    pub node_args: &'static [&'static str],
     /// The machine its `bench` binary boots on.
     pub bench_machine: Machine,
 }
@@ -92,16 +95,21 @@ pub const M4F: BoardSpec = BoardSpec {
     target: BOARD_TARGET,
     node_bin: BOARD_BIN,
     node_machine: Machine::Mps2An386,
+    node_args: &[],
     bench_machine: Machine::Mps2An386,
 };
 
-/// The Cortex-M0 board (`--target qemu-m0`): the HIL node on the micro:bit
-/// (16 KB of RAM), the bench on mps2-an385 (the same thumbv6m code, 4 MiB).
+/// The Cortex-M0 board (`--target qemu-m0`): the HIL node on QEMU's
+/// micro:bit with the nRF51822's 32 KB RAM option (the float core's step
+/// needs 17 KB of stack, more than the micro:bit's 16 KB hold beside any
+/// filter: firmware/boards/qemu-microbit/README.md), the bench on
+/// mps2-an385 (the same thumbv6m code, 4 MiB).
 pub const M0: BoardSpec = BoardSpec {
     dir: "firmware/boards/qemu-microbit",
     target: "thumbv6m-none-eabi",
     node_bin: "qemu-microbit",
     node_machine: Machine::Microbit,
+    node_args: &["-global", "nrf51-soc.sram-size=32768"],
     bench_machine: Machine::Mps2An385,
 };
 
@@ -110,6 +118,7 @@ impl BoardSpec {
     pub fn node_options(&self) -> QemuOptions {
         QemuOptions {
             machine: self.node_machine,
+            extra_args: self.node_args.iter().map(OsString::from).collect(),
             ..QemuOptions::default()
         }
     }

@@ -19,7 +19,7 @@ use qemu_microbit::{cycles, fail, uart};
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
 /// it; the node says so in its `Hello`). README.md: what 16 KB hold.
-pub const PARTICLES: usize = 200;
+pub const PARTICLES: usize = 512;
 /// Landmark capacity (the host's default map has 40).
 pub const LANDMARKS: usize = 48;
 /// Waypoint / command-segment capacity.
@@ -32,10 +32,9 @@ fn main() -> ! {
     let Some(mut uart) = uart::Uart::take() else {
         fail("UART taken twice");
     };
-    // The node is most of RAM: a static, not on the stack of `main`.
-    let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
-        fail("node taken twice");
-    };
+    // The node is most of RAM: a static, built in place (not on the stack
+    // and copied, which 16 KB could not hold twice).
+    let node = node();
     let Some(core) = cortex_m::Peripherals::take() else {
         fail("core peripherals taken twice");
     };
@@ -78,6 +77,27 @@ fn main() -> ! {
     }
 }
 
+/// The node's RAM (zeroed `.bss` until [`node`] builds it there).
+static mut NODE: core::mem::MaybeUninit<Node> = core::mem::MaybeUninit::uninit();
+
+/// Builds the node in [`NODE`], once; a second call fails the run.
+#[inline(never)]
+fn node() -> &'static mut Node {
+    static TAKEN: critical_section::Mutex<core::cell::Cell<bool>> =
+        critical_section::Mutex::new(core::cell::Cell::new(false));
+    if critical_section::with(|cs| TAKEN.borrow(cs).replace(true)) {
+        fail("node taken twice");
+    }
+    let slot = core::ptr::addr_of_mut!(NODE);
+    #[allow(unsafe_code)]
+    // SAFETY: the flag above lets this run once, so this is the only
+    // reference to NODE there ever is; `write` initialises it before the
+    // reference is made.
+    unsafe {
+        (*slot).write(Node::new())
+    }
+}
+
 /// The stack's high-water mark (feature `stack-probe`): the free RAM between
 /// the end of `.bss` and the stack is painted at boot, and the lowest word
 /// no longer painted is the deepest the stack has been.
@@ -90,16 +110,13 @@ mod probe {
         static _stack_start: u32;
     }
 
+    /// The end of `.bss` and the top of the stack (cortex-m-rt's linker
+    /// symbols; only their addresses are taken).
     fn bounds() -> (*mut u32, *mut u32) {
-        #[allow(unsafe_code)]
-        // SAFETY: linker symbols of cortex-m-rt; only their addresses are
-        // taken.
-        unsafe {
-            (
-                core::ptr::addr_of_mut!(__sheap),
-                core::ptr::addr_of!(_stack_start) as *mut u32,
-            )
-        }
+        (
+            core::ptr::addr_of_mut!(__sheap),
+            core::ptr::addr_of!(_stack_start) as *mut u32,
+        )
     }
 
     /// Paints from the end of `.bss` to 256 bytes below the current stack

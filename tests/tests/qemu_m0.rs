@@ -1,0 +1,78 @@
+//! The Cortex-M0 board (`firmware/boards/qemu-microbit`, thumbv6m, soft
+//! float) in the loop: a short `--target qemu-m0` run computes the same
+//! trace as the in-process node (`sil`) byte for byte, and the host refuses
+//! a configuration over the board's particle capacity before it starts.
+//!
+//! Skips loudly without `qemu-system-arm` unless `CI` is set (as the other
+//! QEMU tests do).
+
+use host_sim::output::trace_csv;
+use host_sim::qemu::{self, QemuError};
+use host_sim::sim::{self, SimError, Target};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+/// The M0 board's particle capacity (`PARTICLES` in its `src/main.rs`).
+const M0_PARTICLES: u32 = 512;
+
+/// Builds the M0 board once per test binary; its HIL node's ELF, or `None`
+/// (after a loud message) without QEMU outside CI or with
+/// `HOST_SIM_SKIP_QEMU` set.
+fn m0_elf() -> Option<PathBuf> {
+    static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
+    ELF.get_or_init(|| {
+        let skip = |why: String| {
+            let _ = writeln!(
+                std::io::stderr(),
+                "\nSKIPPING the Cortex-M0 QEMU tests: {why} (under CI they must run)\n"
+            );
+            None
+        };
+        if std::env::var_os("HOST_SIM_SKIP_QEMU").is_some() && !tests::in_ci() {
+            return skip("HOST_SIM_SKIP_QEMU is set".into());
+        }
+        match qemu::find_qemu() {
+            Ok(_) => {}
+            Err(e @ QemuError::NotFound { .. }) if !tests::in_ci() => return skip(e.to_string()),
+            Err(e) => panic!("QEMU tests cannot run: {e}"),
+        }
+        Some(qemu::build_firmware_of(&qemu::M0, true).unwrap_or_else(|e| panic!("{e}")))
+    })
+    .clone()
+}
+
+#[test]
+fn m0_trace_equals_sil_byte_for_byte() {
+    let Some(elf) = m0_elf() else { return };
+    // Short (CI has a budget): 25 steps at 200 particles, ~3 s in QEMU.
+    let mut c = tests::cfg(25, 3);
+    c.particles = 200;
+    let m0 = tests::run_on(&c, Target::QemuM0(Some(elf)), None);
+    let sil = tests::run_on(&c, Target::Sil, None);
+    assert_eq!(m0.record.steps.len(), 25);
+    assert_eq!(trace_csv(&m0.record), trace_csv(&sil.record));
+}
+
+#[test]
+fn over_capacity_is_refused_with_the_capacity_named() {
+    let Some(elf) = m0_elf() else { return };
+    let mut c = tests::cfg(5, 1);
+    c.particles = M0_PARTICLES + 1;
+    let opts = sim::RunOptions {
+        target: Target::QemuM0(Some(elf)),
+        faults: None,
+    };
+    match sim::run_with(&c, &opts, &mut |_, _| {}) {
+        Err(e @ SimError::TooManyParticles { asked, capacity }) => {
+            assert_eq!((asked, capacity), (M0_PARTICLES + 1, M0_PARTICLES));
+            let msg = e.to_string();
+            assert!(msg.contains("513") && msg.contains("512"), "{msg}");
+        }
+        Err(e) => panic!("refused for the wrong reason: {e}"),
+        Ok(_) => panic!(
+            "{} particles ran on a {M0_PARTICLES}-particle board",
+            c.particles
+        ),
+    }
+}
