@@ -7,6 +7,9 @@
 //!   filter step (predict, update with resampling, estimate) for each case
 //!   of the board's `bench` binary, run in QEMU under `-icount shift=0`
 //!   (`host_sim::bench::run_qemu_bench`), with each math backend;
+//! - `qemu_m0_float`: the same for the Cortex-M0 build (thumbv6m, soft
+//!   float; `firmware/boards/qemu-microbit`'s bench on mps2-an385) at
+//!   100 × 1, 400 × 1 and 400 × 10;
 //! - `board`: the HIL node ELF's `.text`, `.rodata` and static RAM, and the
 //!   Cortex-M4F's `size_of` of a 1000-particle node and filter;
 //! - `memory`: RAM bytes per particle, resampling scratch included.
@@ -109,6 +112,21 @@ fn measure_qemu(dir: &Path, measured: &mut Metrics) {
         bench::run_qemu_bench(&mm_dir.join(bench::BENCH_BIN)).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(mm.math, MathBackend::Micromath);
     bench::qemu_metrics(&mm, measured);
+
+    // The Cortex-M0 build (thumbv6m, soft float: qemu-microbit's bench on
+    // mps2-an385, the same instructions as an M0).
+    let m0_dir = bench::build_m0_board().unwrap_or_else(|e| panic!("{e}"));
+    let m0 = bench::run_qemu_bench_on(&m0_dir.join(bench::BENCH_BIN), qemu::M0.bench_machine)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m0.math, MathBackend::Libm);
+    for c in &m0.cases {
+        assert_eq!(
+            c.totals.reinitialised, 0,
+            "the M0 scenario lost track at {} particles",
+            c.particles
+        );
+    }
+    bench::qemu_metrics_in(&m0, "qemu_m0_float", measured);
 }
 
 fn rustc_version() -> String {
@@ -170,6 +188,7 @@ fn costs_stay_within_budget() {
             "",
             "[qemu_libm], [qemu_micromath]: instructions per particle-step,",
             "  instructions_per_particle_step_p<particles>_d<detections>.",
+            "[qemu_m0_float]: the same on the Cortex-M0 (thumbv6m, soft float).",
             "[board]: the HIL node ELF (qemu-mps2-an386) and size_of on the M4F.",
             "[memory]: RAM bytes per particle, resampling scratch included.",
         ];

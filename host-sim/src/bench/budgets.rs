@@ -219,9 +219,13 @@ pub fn budget_table(rows: &[BudgetRow]) -> String {
 /// section `qemu_<math>`, one `instructions_per_particle_step_p<N>_d<D>`
 /// a case (`…_class`, `…_class_c10` for colours only, with 10 % confusion), plus the M4F's `size_of` of the 1000-particle node.
 pub fn qemu_metrics(report: &QemuReport, metrics: &mut Metrics) {
-    let section = metrics
-        .entry(format!("qemu_{}", report.math.name()))
-        .or_default();
+    qemu_metrics_in(report, &format!("qemu_{}", report.math.name()), metrics);
+}
+
+/// [`qemu_metrics`] into the named section (`qemu_m0_float` for the
+/// Cortex-M0 board's soft-float build).
+pub fn qemu_metrics_in(report: &QemuReport, section: &str, metrics: &mut Metrics) {
+    let section = metrics.entry(section.to_string()).or_default();
     for c in &report.cases {
         let v = report.step_instructions_per_particle_step(c);
         section.insert(

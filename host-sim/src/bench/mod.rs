@@ -65,8 +65,8 @@ use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
 pub use budgets::{
-    budget_table, compare_budgets, format_budgets, qemu_metrics, read_budgets, BudgetError,
-    BudgetRow, Metrics, BUDGET_TOLERANCE,
+    budget_table, compare_budgets, format_budgets, qemu_metrics, qemu_metrics_in, read_budgets,
+    BudgetError, BudgetRow, Metrics, BUDGET_TOLERANCE,
 };
 pub use elf::{elf32_sections, elf_sizes, ElfError, ElfFormat, ElfSizes};
 pub use error::BenchError;
