@@ -35,10 +35,14 @@ mod build;
 mod process;
 mod pty;
 
-pub use build::{board_dir, build_board, build_firmware, elf_path};
-pub use process::{QemuBoard, QemuOptions};
+pub use build::{
+    board_dir, board_dir_of, build_board, build_board_of, build_firmware, build_firmware_of,
+    elf_path, elf_path_of,
+};
+pub use process::{Machine, QemuBoard, QemuOptions};
 pub use pty::QemuPty;
 
+use std::ffi::OsString;
 use std::fmt;
 use std::fs;
 use std::io;
@@ -66,6 +70,59 @@ pub const BOARD_TARGET: &str = "thumbv7em-none-eabihf";
 pub const BOARD_BIN: &str = "qemu-mps2-an386";
 /// The board's self-test binary (fixed filter scenario, then a UART echo).
 pub const SELFTEST_BIN: &str = "selftest";
+
+/// A board package that runs in QEMU: where it is, what it builds for, and
+/// on which machine its binaries boot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoardSpec {
+    /// The package, relative to the repository root.
+    pub dir: &'static str,
+    /// Its build target.
+    pub target: &'static str,
+    /// Its HIL node binary.
+    pub node_bin: &'static str,
+    /// The machine the HIL node boots on.
+    pub node_machine: Machine,
+    /// Extra QEMU arguments for the HIL node's machine.
+    pub node_args: &'static [&'static str],
+    /// The machine its `bench` binary boots on.
+    pub bench_machine: Machine,
+}
+
+/// The Cortex-M4F board (`--target qemu`).
+pub const M4F: BoardSpec = BoardSpec {
+    dir: BOARD_DIR,
+    target: BOARD_TARGET,
+    node_bin: BOARD_BIN,
+    node_machine: Machine::Mps2An386,
+    node_args: &[],
+    bench_machine: Machine::Mps2An386,
+};
+
+/// The Cortex-M0 board (`--target qemu-m0`): the HIL node on QEMU's
+/// micro:bit with the nRF51822's 32 KB RAM option (the float core's step
+/// needs 17 KB of stack, more than the micro:bit's 16 KB hold beside any
+/// filter: firmware/boards/qemu-microbit/README.md), the bench on
+/// mps2-an385 (the same thumbv6m code, 4 MiB).
+pub const M0: BoardSpec = BoardSpec {
+    dir: "firmware/boards/qemu-microbit",
+    target: "thumbv6m-none-eabi",
+    node_bin: "qemu-microbit",
+    node_machine: Machine::Microbit,
+    node_args: &["-global", "nrf51-soc.sram-size=32768"],
+    bench_machine: Machine::Mps2An385,
+};
+
+impl BoardSpec {
+    /// Options that boot this board's HIL node.
+    pub fn node_options(&self) -> QemuOptions {
+        QemuOptions {
+            machine: self.node_machine,
+            extra_args: self.node_args.iter().map(OsString::from).collect(),
+            ..QemuOptions::default()
+        }
+    }
+}
 
 /// What went wrong launching, building or waiting for the board.
 #[derive(Debug)]
@@ -137,7 +194,7 @@ impl fmt::Display for QemuError {
                 write_stderr(f, stderr)
             }
             QemuError::Build { status, stderr } => {
-                write!(f, "building the {BOARD_BIN} firmware failed ({status})")?;
+                write!(f, "building the board firmware failed ({status})")?;
                 write_stderr(f, stderr)
             }
             QemuError::Missing(path) => write!(f, "{} does not exist", path.display()),
