@@ -88,6 +88,7 @@ pub use config::{FilterConfig, FilterError, Kld, Recovery, Resampler, KLD_BINS};
 pub use measurement::innovation_sq;
 pub use refine::{REFINE_BELOW_M, REFINE_BELOW_RAD};
 pub use resample::replication_counts;
+pub use tempering::LOST_REFERENCE;
 
 use crate::geometry::wrap;
 use crate::hal::Detection;
@@ -185,6 +186,12 @@ pub struct ParticleFilter<const N: usize> {
     /// camera terms on (the camera's lost test then judges
     /// [`Self::is_localised`]).
     class_only: bool,
+    /// The lost test of known-id updates ([`LOST_REFERENCE`]): the
+    /// per-detection likelihood averaged since the cloud last became
+    /// concentrated, and the cloud's position σ after the last update with
+    /// detections (infinite before the first).
+    w_lost: f32,
+    spread: f32,
 }
 
 impl<const N: usize> ParticleFilter<N> {
@@ -208,6 +215,8 @@ impl<const N: usize> ParticleFilter<N> {
             cached: None,
             track: None,
             class_only: false,
+            w_lost: LOST_REFERENCE,
+            spread: f32::INFINITY,
         }
     }
 
@@ -285,6 +294,8 @@ impl<const N: usize> ParticleFilter<N> {
         self.cached = None;
         self.track = None;
         self.class_only = false;
+        self.w_lost = LOST_REFERENCE;
+        self.spread = f32::INFINITY;
     }
 
     /// Spreads `n` equally weighted particles uniformly over the bounds, with
@@ -401,6 +412,13 @@ impl<const N: usize> ParticleFilter<N> {
         let class_only = self.config.camera.enabled
             && assoc.iter().all(|a| matches!(a.target, Target::Class(_)));
         self.class_only = class_only;
+        if !class_only && self.is_lost_known() {
+            // Sure of a pose that does not explain what it sees: start over
+            // (a global start converges where injected particles, judged
+            // against a tight wrong cloud, would not).
+            self.reinit_global(map.bounds(), rng);
+            report.reinitialised = true;
+        }
         report.injected = self.inject(map.bounds(), class_only, rng);
         let n = self.len as f32;
 
@@ -411,6 +429,9 @@ impl<const N: usize> ParticleFilter<N> {
         // estimate) with augmented MCL's likelihood average.
         let moments = self.weigh(&pass, map);
         self.track_likelihood(assoc.len(), &moments, class_only);
+        if !class_only {
+            self.follow_lost(assoc.len(), &moments);
+        }
         let full_ess = moments.n_eff();
         if full_ess.is_nan() || full_ess < 1.0 {
             // NaN or nothing left: every weight collapsed. Start over.
@@ -467,6 +488,7 @@ impl<const N: usize> ParticleFilter<N> {
         }
         report.particles = self.len as u32;
         self.refine(&assoc, map, &report);
+        self.spread = self.cloud_estimate().position_sigma();
         Ok(report)
     }
 }

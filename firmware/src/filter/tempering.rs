@@ -15,6 +15,17 @@ use crate::math::{self, kernel, PI};
 use crate::sampling;
 use rand_core::Rng;
 
+/// The known-id lost test's reference: the per-detection likelihood
+/// (`exp` of the floored log-likelihood, geometric mean over the step's
+/// detections, averaged over the prior) that a cloud at the right pose
+/// keeps. There each bearing scores `exp(−e²/2σ²)`, about 0.6 (0.7 for one
+/// detection, ~0.4 with 5 % outliers at the floor). A cloud concentrated on
+/// a wrong pose scores less (outliers-5's seed 41, 2.4 m off: ~0.1); once
+/// the average since the cloud concentrated falls under `ratio ×` this,
+/// the filter starts over globally. Averaged per detection at
+/// `alpha_fast`, the test needs a few dozen detections to fire.
+pub const LOST_REFERENCE: f32 = 0.4;
+
 impl<const N: usize> ParticleFilter<N> {
     /// The augmented-MCL injection for this update: replaces a fraction of
     /// the particles (chosen at random) by uniformly random poses with the
@@ -93,6 +104,34 @@ impl<const N: usize> ParticleFilter<N> {
             self.w_slow += per(r.alpha_slow) * (avg - self.w_slow);
             self.w_fast += per(r.alpha_fast) * (avg - self.w_fast);
         }
+    }
+
+    /// Follows the known-id lost test's average (see [`LOST_REFERENCE`])
+    /// with this update's per-detection likelihood: reset to the reference
+    /// while the cloud is spread (as it was before this update), then
+    /// smoothed per detection at `alpha_fast`.
+    pub(super) fn follow_lost(&mut self, detections: usize, moments: &Moments) {
+        let avg = moments.track / self.mass;
+        if !avg.is_finite() {
+            return;
+        }
+        if !(self.spread < self.config.robust_stages_below_m) {
+            self.w_lost = LOST_REFERENCE;
+            return;
+        }
+        let alpha = self.config.recovery.alpha_fast;
+        let per = -libm::expm1f(detections as f32 * libm::log1pf(-alpha));
+        self.w_lost += per * (avg - self.w_lost);
+    }
+
+    /// The known-id lost test: the cloud is concentrated (position σ under
+    /// `robust_stages_below_m`) but its per-detection likelihood has
+    /// averaged under `ratio ×` [`LOST_REFERENCE`] since it concentrated.
+    pub(super) fn is_lost_known(&self) -> bool {
+        let ratio = self.config.recovery.ratio;
+        ratio > 0.0
+            && self.spread < self.config.robust_stages_below_m
+            && self.w_lost < ratio * LOST_REFERENCE
     }
 
     /// The long- and short-term likelihood averages of augmented MCL.
