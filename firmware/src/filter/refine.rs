@@ -31,8 +31,12 @@
 //! (a global start, a kidnapping), when particles were injected or the
 //! filter reinitialised, when fewer than half of the detections agree with
 //! it, and when it and the cloud disagree (the difference of their means
-//! outside the 99.9 % ellipse of the sum of their covariances); it restarts
-//! from the cloud at the next concentrated update. Its cost is
+//! outside the 99.9 % ellipse of the sum of their covariances) — unless, with
+//! known ids, the track's mean fits the update's detections better, in
+//! which case the cloud is moved onto the track (a tight cloud settled on a
+//! slightly wrong pose cannot diffuse out of it; outliers-5's seed 43 sat
+//! 0.7 m off for 600 steps). It restarts from the cloud at the next
+//! concentrated update. Its cost is
 //! O(detections × landmarks) per update, independent of the particle count.
 //!
 //! # Examples
@@ -88,6 +92,11 @@ pub const GATE_SIGMAS_SQ: f32 = 16.0;
 /// Fewer than half of at least this many detections within the gate: the
 /// track and the step disagree, and the track is dropped.
 pub const MIN_DETECTIONS_TO_DISAGREE: usize = 4;
+
+/// When the track and the cloud disagree, the track wins (and the cloud is
+/// moved onto it) if the update's known-id detections fit its mean better
+/// than the cloud's by more than this, nats.
+pub const TRACK_WINS_NATS: f32 = 1.0;
 
 /// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
 /// `[xx, xy, xθ, yy, yθ, θθ]`.
@@ -258,8 +267,13 @@ impl<const N: usize> ParticleFilter<N> {
         };
         let apart = nees(&both, diff(prior.pose, cloud.pose));
         if apart.is_nan() || apart >= DISAGREE_NEES {
-            self.track = Some(cloud);
-            return;
+            if !self.track_fits_better(prior.pose, cloud.pose, assoc) {
+                self.track = Some(cloud);
+                return;
+            }
+            // The cloud is stuck on a worse fit than the track (a tight
+            // cloud cannot diffuse to a mode a metre away): it follows.
+            self.shift_cloud(diff(prior.pose, cloud.pose));
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some(t) if t.pose.is_finite() => Some(Estimate {
@@ -268,6 +282,44 @@ impl<const N: usize> ParticleFilter<N> {
             }),
             _ => Some(cloud),
         };
+    }
+
+    /// Whether this update's known-id detections (at least
+    /// [`MIN_DETECTIONS_TO_DISAGREE`] of them, all with ids) fit the track's
+    /// mean better than the cloud's by [`TRACK_WINS_NATS`] of the floored
+    /// log-likelihood.
+    fn track_fits_better(&self, track: Pose, cloud: Pose, assoc: &[Assoc]) -> bool {
+        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
+            || !assoc
+                .iter()
+                .all(|a| matches!(a.target, Target::Known { .. }))
+        {
+            return false;
+        }
+        let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
+        let floor = self.config.outlier_floor();
+        let ll = |p: Pose| {
+            let mut sum = 0.0f32;
+            for a in assoc {
+                if let Target::Known { x, y } = a.target {
+                    let e = wrap(a.bearing - (math::atan2(y - p.y, x - p.x) - p.theta));
+                    sum += kernel::max(-inv2var * e * e, floor);
+                }
+            }
+            sum
+        };
+        ll(track) > ll(cloud) + TRACK_WINS_NATS
+    }
+
+    /// Moves every particle by `d` (x, y, heading).
+    fn shift_cloud(&mut self, d: [f32; 3]) {
+        let n = self.len;
+        for i in 0..n {
+            self.x[i] += d[0];
+            self.y[i] += d[1];
+            self.th[i] = kernel::wrap(self.th[i] + d[2]);
+        }
+        self.cached = None;
     }
 
     /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
