@@ -115,7 +115,7 @@ impl<const N: usize> ParticleFilter<N> {
         if !avg.is_finite() {
             return;
         }
-        if !(self.spread < self.config.robust_stages_below_m) {
+        if self.spread.is_nan() || self.spread >= self.config.robust_stages_below_m {
             self.w_lost = LOST_REFERENCE;
             return;
         }
