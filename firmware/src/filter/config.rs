@@ -257,6 +257,21 @@ impl FilterConfig {
         Ok(())
     }
 
+    /// The density of a class-only detection whose colour was confused,
+    /// relative to the inlier peak: with probability `class_confusion` it
+    /// comes from a landmark of another colour, and its bearing then falls
+    /// anywhere in the view as far as the matched landmark is concerned
+    /// (0 without confusion).
+    pub fn wrong_class_density(&self) -> f32 {
+        let c = self.class_confusion;
+        if c <= 0.0 {
+            return 0.0;
+        }
+        let width = 2.0 * self.fov_half_rad.min(PI);
+        let peak = (1.0 - c) / (self.bearing_sigma_rad * math::sqrt(TAU));
+        (c / width) / peak
+    }
+
     /// The per-detection log-likelihood floor (relative to a perfect
     /// match): the log of the outlier density over the inlier peak density.
     pub fn outlier_floor(&self) -> f32 {

@@ -22,7 +22,12 @@
 //! landmark if it carries an id, else to the same-class landmark nearest in
 //! bearing. A detection whose innovation there is beyond the point where the
 //! outlier density overtakes the Gaussian (at most 4σ) is left out, so an
-//! outlier, a confused class or a wrong match cannot pull the estimate.
+//! outlier, a confused class or a wrong match cannot pull the estimate. One
+//! inside the gate enters with the probability that its match is right
+//! (the outlier density, and for a colour-only detection that of a
+//! confused colour, against the Gaussian at its innovation), so a wrong
+//! match that happens to fall near a landmark of its colour does not count
+//! as a certain one in the covariance.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
@@ -32,7 +37,11 @@
 //! filter reinitialised, when fewer than half of the detections agree with
 //! it, and when it and the cloud disagree (the difference of their means
 //! outside the 99.9 % ellipse of the sum of their covariances); it restarts
-//! from the cloud at the next concentrated update. Its cost is
+//! from the cloud at the next concentrated update. When the two disagree
+//! the track restarts at the cloud's mean with the covariance of either
+//! being right (`½ Pc + ½ (Pt + d dᵀ)` about the cloud's mean, `d` the
+//! difference): a cloud short of distinct samples can be far tighter than
+//! its error, and the track would otherwise inherit that. Its cost is
 //! O(detections × landmarks) per update, independent of the particle count.
 //!
 //! # Examples
@@ -176,6 +185,42 @@ fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
 }
 
+/// The probability that a match whose innovation scores `q = e² / 2σ²` is
+/// right, against a wrong-match density `rho` (relative to the inlier
+/// peak): `e^{−q} / (e^{−q} + ρ)`. A detection enters the refinement with
+/// this weight (the E-step of the Gaussian-plus-uniform mixture the
+/// particles are weighed by), so a confused colour or an outlier that
+/// happens to fall near a landmark of its colour neither pulls the estimate
+/// nor shrinks its covariance as if it were certainly right.
+fn inlier_weight(q: f32, rho: f32) -> f32 {
+    let g = kernel::exp_neg(-q);
+    if g + rho > 0.0 {
+        g / (g + rho)
+    } else {
+        1.0
+    }
+}
+
+/// The covariance about the cloud's mean when the track (`prior`) and the
+/// cloud disagree by `d` (track − cloud): with either equally likely to be
+/// right, the second moment about the cloud's mean is
+/// `½ Pc + ½ (Pt + d dᵀ)`.
+fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
+    let dd = [
+        d[0] * d[0],
+        d[0] * d[1],
+        d[0] * d[2],
+        d[1] * d[1],
+        d[1] * d[2],
+        d[2] * d[2],
+    ];
+    let mut out = [0.0f32; 6];
+    for (((o, c), t), dd) in out.iter_mut().zip(cloud).zip(track).zip(&dd) {
+        *o = 0.5 * (*c + (*t + *dd));
+    }
+    out
+}
+
 impl<const N: usize> ParticleFilter<N> {
     /// Whether the estimate is the refined one (the cloud is concentrated
     /// and the track agrees with it), rather than the cloud's moments.
@@ -256,9 +301,13 @@ impl<const N: usize> ParticleFilter<N> {
             }
             s
         };
-        let apart = nees(&both, diff(prior.pose, cloud.pose));
+        let d = diff(prior.pose, cloud.pose);
+        let apart = nees(&both, d);
         if apart.is_nan() || apart >= DISAGREE_NEES {
-            self.track = Some(cloud);
+            self.track = Some(Estimate {
+                cov: disagreement_cov(&cloud.cov, &prior.cov, d),
+                ..cloud
+            });
             return;
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
@@ -296,15 +345,25 @@ impl<const N: usize> ParticleFilter<N> {
                 *b = bearing(m, l.x, l.y);
             }
         }
-        // Match once, at the prior mean; keep the detections within the gate.
-        let mut targets: heapless::Vec<(f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
+        // The density of a detection that is not its match's (an outlier,
+        // and for a class-only one also a confused colour), relative to the
+        // inlier peak: what a match is weighed against (see `inlier_weight`).
+        let rho_known = if floor > f32::NEG_INFINITY {
+            kernel::exp_neg(floor)
+        } else {
+            0.0
+        };
+        let rho_class = rho_known + self.config.wrong_class_density();
+        // Match once, at the prior mean; keep the detections within the gate
+        // with the probability that the match is right.
+        let mut targets: heapless::Vec<(f32, f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
             heapless::Vec::new();
         for a in assoc {
             // The squared innovation and the landmark it is to.
-            let target = match a.target {
+            let (target, rho) = match a.target {
                 Target::Known { x, y } => {
                     let e = wrap(a.bearing - bearing(m, x, y));
-                    Some((e * e, x, y))
+                    (Some((e * e, x, y)), rho_known)
                 }
                 Target::Class(class) => {
                     // The same-class landmark nearest in bearing.
@@ -319,13 +378,14 @@ impl<const N: usize> ParticleFilter<N> {
                             best = Some((e2, l.x, l.y));
                         }
                     }
-                    best
+                    (best, rho_class)
                 }
             };
             if let Some((e2, lx, ly)) = target {
                 if e2 <= gate {
+                    let w = inlier_weight(e2 * (0.5 / var), rho);
                     // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
-                    let _ = targets.push((lx, ly, a.bearing));
+                    let _ = targets.push((lx, ly, a.bearing, w));
                 }
             }
         }
@@ -339,7 +399,7 @@ impl<const N: usize> ParticleFilter<N> {
         for _ in 0..ITERATIONS {
             let mut info = info0;
             let mut g = mul_vec(&info0, diff(m, x));
-            for &(lx, ly, z) in &targets {
+            for &(lx, ly, z, w) in &targets {
                 let (dx, dy) = (lx - x.x, ly - x.y);
                 let r2 = dx * dx + dy * dy;
                 if r2.is_nan() || r2 <= 0.0 {
@@ -355,11 +415,12 @@ impl<const N: usize> ParticleFilter<N> {
                     h[1] * h[2],
                     h[2] * h[2],
                 ];
+                let wv = w * inv_var;
                 for (v, hh) in info.iter_mut().zip(&hh) {
-                    *v += *hh * inv_var;
+                    *v += *hh * wv;
                 }
                 for (gi, hi) in g.iter_mut().zip(&h) {
-                    *gi += *hi * e * inv_var;
+                    *gi += *hi * e * wv;
                 }
             }
             cov = inverse(&info)?;
@@ -400,6 +461,30 @@ mod tests {
         assert!(inverse(&[-1.0, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
         assert!(inverse(&[f32::NAN, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
         assert_eq!(nees(&[1.0, 0.0, 0.0, 4.0, 0.0, 1.0], [1.0, 2.0, 0.0]), 2.0);
+    }
+
+    #[test]
+    fn a_match_weighs_by_the_chance_it_is_right() {
+        // No wrong-match density: every match is certain.
+        assert_eq!(inlier_weight(3.0, 0.0), 1.0);
+        // Where the Gaussian equals the wrong-match density: one half.
+        let rho = kernel::exp_neg(-2.0);
+        assert!((inlier_weight(2.0, rho) - 0.5).abs() < 1e-4);
+        // Falls with the innovation.
+        assert!(inlier_weight(0.0, rho) > 0.85);
+        assert!(inlier_weight(6.0, rho) < 0.05);
+    }
+
+    #[test]
+    fn disagreement_covers_both_means() {
+        let p = [0.01, 0.0, 0.0, 0.01, 0.0, 0.001];
+        let d = [1.0, 0.0, 0.0];
+        let c = disagreement_cov(&p, &p, d);
+        assert!((c[0] - 0.51).abs() < 1e-6 && (c[3] - 0.01).abs() < 1e-6);
+        // The track's mean lies inside the result's 99 % ellipse about the
+        // cloud's (χ²₃ 11.34), far outside the cloud's own.
+        assert!(nees(&c, d) < 11.34);
+        assert!(nees(&p, d) > 50.0);
     }
 
     #[test]

@@ -580,7 +580,8 @@ fn the_refined_estimate_beats_the_cloud_and_gives_way_when_they_disagree() {
     let e = pf.estimate();
     assert!(e.pose.x * e.pose.x / e.cov[0] < 9.0 && e.pose.y * e.pose.y / e.cov[3] < 9.0);
     // A track that disagrees with the cloud (1 m off, claiming 1 cm) gives
-    // way to it at the next update.
+    // way to it at the next update: the cloud's mean, with a covariance that
+    // holds the track's mean too (either may have been the right one).
     let mut wrong = e;
     wrong.pose.x += 1.0;
     wrong.cov = [1e-4, 0.0, 0.0, 1e-4, 0.0, 1e-6];
@@ -588,8 +589,10 @@ fn the_refined_estimate_beats_the_cloud_and_gives_way_when_they_disagree() {
     pf.update(&detections_from(&map, truth, true), &map, &mut r)
         .unwrap();
     let (e, c) = (pf.estimate(), pf.cloud_estimate());
-    assert_eq!(e, c);
+    assert_eq!(e.pose, c.pose);
     assert!(e.pose.x.abs() < 0.2, "{e:?}");
+    let dx = wrong.pose.x - e.pose.x;
+    assert!(e.cov[0] > c.cov[0] && dx * dx / e.cov[0] < 9.0, "{e:?}");
 }
 
 #[test]
