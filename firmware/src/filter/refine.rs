@@ -24,10 +24,10 @@
 //! outlier density overtakes the Gaussian (at most 4σ) is left out, so an
 //! outlier, a confused class or a wrong match cannot pull the estimate. One
 //! inside the gate enters with the probability that its match is right
-//! (the outlier density, and for a colour-only detection that of a
-//! confused colour, against the Gaussian at its innovation), so a wrong
-//! match that happens to fall near a landmark of its colour does not count
-//! as a certain one in the covariance.
+//! against the outlier density, for a colour-only detection also against
+//! a confused colour and the runner-up landmark of its colour (which enters
+//! too, with its own probability): a wrong or ambiguous match does not
+//! count as a certain one, in the estimate or in its covariance.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
@@ -185,17 +185,18 @@ fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
 }
 
-/// The probability that a match whose innovation scores `q = e² / 2σ²` is
-/// right, against a wrong-match density `rho` (relative to the inlier
-/// peak): `e^{−q} / (e^{−q} + ρ)`. A detection enters the refinement with
-/// this weight (the E-step of the Gaussian-plus-uniform mixture the
-/// particles are weighed by), so a confused colour or an outlier that
-/// happens to fall near a landmark of its colour neither pulls the estimate
-/// nor shrinks its covariance as if it were certainly right.
-fn inlier_weight(q: f32, rho: f32) -> f32 {
-    let g = kernel::exp_neg(-q);
-    if g + rho > 0.0 {
-        g / (g + rho)
+/// The probability that a match is right: its Gaussian `g = e^{−e²/2σ²}`
+/// at its innovation against `others`, the same for the other candidate of
+/// its colour plus the density of a wrong match (an outlier, a confused
+/// colour) relative to the inlier peak: `g / (g + others)`. A detection
+/// enters the refinement on each candidate with this weight (the E-step of
+/// the mixture the particles are weighed by), so an ambiguous match, a
+/// confused colour or an outlier that falls near a landmark of its colour
+/// neither pulls the estimate nor shrinks its covariance as if it were
+/// certainly right.
+fn match_weight(g: f32, others: f32) -> f32 {
+    if g + others > 0.0 {
+        g / (g + others)
     } else {
         1.0
     }
@@ -347,7 +348,7 @@ impl<const N: usize> ParticleFilter<N> {
         }
         // The density of a detection that is not its match's (an outlier,
         // and for a class-only one also a confused colour), relative to the
-        // inlier peak: what a match is weighed against (see `inlier_weight`).
+        // inlier peak: what a match is weighed against (see `match_weight`).
         let rho_known = if floor > f32::NEG_INFINITY {
             kernel::exp_neg(floor)
         } else {
@@ -356,18 +357,22 @@ impl<const N: usize> ParticleFilter<N> {
         let rho_class = rho_known + self.config.wrong_class_density();
         // Match once, at the prior mean; keep the detections within the gate
         // with the probability that the match is right.
-        let mut targets: heapless::Vec<(f32, f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
+        let mut targets: heapless::Vec<(f32, f32, f32, f32), { 2 * crate::hal::MAX_DETECTIONS }> =
             heapless::Vec::new();
+        let mut agreeing = 0usize;
         for a in assoc {
             // The squared innovation and the landmark it is to.
-            let (target, rho) = match a.target {
+            // The match and, for a colour, the runner-up of its colour:
+            // (squared innovation, landmark) each.
+            let (first, second, rho) = match a.target {
                 Target::Known { x, y } => {
                     let e = wrap(a.bearing - bearing(m, x, y));
-                    (Some((e * e, x, y)), rho_known)
+                    (Some((e * e, x, y)), None, rho_known)
                 }
                 Target::Class(class) => {
-                    // The same-class landmark nearest in bearing.
+                    // The two same-class landmarks nearest in bearing.
                     let mut best: Option<(f32, f32, f32)> = None;
+                    let mut next: Option<(f32, f32, f32)> = None;
                     for (l, b) in map.iter().zip(&from_m) {
                         if l.class != class {
                             continue;
@@ -375,21 +380,28 @@ impl<const N: usize> ParticleFilter<N> {
                         let e = wrap(a.bearing - b);
                         let e2 = e * e;
                         if best.is_none_or(|b| e2 < b.0) {
+                            next = best;
                             best = Some((e2, l.x, l.y));
+                        } else if next.is_none_or(|n| e2 < n.0) {
+                            next = Some((e2, l.x, l.y));
                         }
                     }
-                    (best, rho_class)
+                    (best, next, rho_class)
                 }
             };
-            if let Some((e2, lx, ly)) = target {
-                if e2 <= gate {
-                    let w = inlier_weight(e2 * (0.5 / var), rho);
-                    // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
-                    let _ = targets.push((lx, ly, a.bearing, w));
+            let in_gate = |t: Option<(f32, f32, f32)>| t.filter(|t| t.0 <= gate);
+            if let Some((e2, lx, ly)) = in_gate(first) {
+                let g1 = kernel::exp_neg(-e2 * (0.5 / var));
+                let g2 = in_gate(second).map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
+                // Cannot overflow: two targets per detection at most.
+                let _ = targets.push((lx, ly, a.bearing, match_weight(g1, g2 + rho)));
+                if let Some((_, lx2, ly2)) = in_gate(second) {
+                    let _ = targets.push((lx2, ly2, a.bearing, match_weight(g2, g1 + rho)));
                 }
+                agreeing += 1;
             }
         }
-        if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * targets.len() < assoc.len() {
+        if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * agreeing < assoc.len() {
             return None;
         }
         let info0 = inverse(&prior.cov)?;
@@ -465,14 +477,15 @@ mod tests {
 
     #[test]
     fn a_match_weighs_by_the_chance_it_is_right() {
-        // No wrong-match density: every match is certain.
-        assert_eq!(inlier_weight(3.0, 0.0), 1.0);
-        // Where the Gaussian equals the wrong-match density: one half.
+        // Nothing else could explain it: certain.
+        assert_eq!(match_weight(0.3, 0.0), 1.0);
+        assert_eq!(match_weight(0.0, 0.0), 1.0);
+        // Two candidates that fit equally well: one half each.
+        assert_eq!(match_weight(0.4, 0.4), 0.5);
+        // Falls with the innovation against the same wrong-match density.
         let rho = kernel::exp_neg(-2.0);
-        assert!((inlier_weight(2.0, rho) - 0.5).abs() < 1e-4);
-        // Falls with the innovation.
-        assert!(inlier_weight(0.0, rho) > 0.85);
-        assert!(inlier_weight(6.0, rho) < 0.05);
+        assert!(match_weight(kernel::exp_neg(0.0), rho) > 0.85);
+        assert!(match_weight(kernel::exp_neg(-6.0), rho) < 0.05);
     }
 
     #[test]
