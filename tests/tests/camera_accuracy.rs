@@ -69,23 +69,24 @@ const TARGETS: Thresholds = Thresholds {
 /// What the camera filter achieves today on these seeds, less a margin: a
 /// floor that fails on any change that loses ground. Today (the look-around
 /// of `firmware::app::drive`, the refined estimate of
-/// `firmware::filter::refine` and the encoder model's motion noise): five
+/// `firmware::filter::refine` with its match probabilities and its
+/// covariance on disagreement, and the encoder model's motion noise): five
 /// scenarios 10 of 10 right by step 300 with at most 0.14 % of their steps
 /// confidently wrong; camera-90-noisy 9 of 10, its seed 7 settled about
-/// 2.5 m from the true pose with a tight cloud from step 25 on (9.8 % of
-/// its steps confidently wrong; with the wider motion noise used before,
-/// seed 7 was right), no run off the map, at least 55.9 % of converged
-/// steps inside the ellipse (camera-90-noisy; the others 70–93 %). Over
-/// seeds 1–200 (docs/ACCURACY.md) the same code has every camera scenario
-/// at 96–100 % right and 0–0.94 % confidently wrong: seed 7 is the ten-seed
-/// sample's bad draw, and the floor holds it where it is.
+/// 2.5 m from the true pose with a tight cloud (6.19 % of its steps
+/// confidently wrong), no run off the map, at least 75.3 % of converged
+/// steps inside the ellipse (camera-120-noisy; camera-90-noisy 80.4 %,
+/// camera-180-noisy 88.4 %, the clean ones 94.9–99.9 %). Over seeds 1–200
+/// (docs/ACCURACY.md) the same code has every camera scenario at 96–100 %
+/// right and 0–0.47 % confidently wrong: seed 7 is the ten-seed sample's
+/// bad draw, and the floor holds it where it is.
 const FLOOR: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 59.0 / 60.0,
     confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.55,
-    wrong_exceptions: &[("camera-90-noisy", 0.10)],
+    consistent_min: 0.75,
+    wrong_exceptions: &[("camera-90-noisy", 0.065)],
 };
 
 fn camera_stats() -> Vec<ScenarioStats> {
