@@ -22,7 +22,12 @@
 //! landmark if it carries an id, else to the same-class landmark nearest in
 //! bearing. A detection whose innovation there is beyond the point where the
 //! outlier density overtakes the Gaussian (at most 4σ) is left out, so an
-//! outlier, a confused class or a wrong match cannot pull the estimate.
+//! outlier, a confused class or a wrong match cannot pull the estimate. One
+//! inside the gate enters with the probability that its match is right
+//! against the outlier density, for a colour-only detection also against
+//! a confused colour and the runner-up landmark of its colour (which enters
+//! too, with its own probability): a wrong or ambiguous match does not
+//! count as a certain one, in the estimate or in its covariance.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
@@ -36,7 +41,11 @@
 //! which case the cloud is moved onto the track (a tight cloud settled on a
 //! slightly wrong pose cannot diffuse out of it; outliers-5's seed 43 sat
 //! 0.7 m off for 600 steps). It restarts from the cloud at the next
-//! concentrated update. Its cost is
+//! concentrated update. When the track gives way it restarts at the cloud's
+//! mean with the covariance of either being right (`½ Pc + ½ (Pt + d dᵀ)`
+//! about the cloud's mean, `d` the difference): a cloud short of distinct
+//! samples can be far tighter than its error, and the track would
+//! otherwise inherit that. Its cost is
 //! O(detections × landmarks) per update, independent of the particle count.
 //!
 //! # Examples
@@ -185,6 +194,43 @@ fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
 }
 
+/// The probability that a match is right: its Gaussian `g = e^{−e²/2σ²}`
+/// at its innovation against `others`, the same for the other candidate of
+/// its colour plus the density of a wrong match (an outlier, a confused
+/// colour) relative to the inlier peak: `g / (g + others)`. A detection
+/// enters the refinement on each candidate with this weight (the E-step of
+/// the mixture the particles are weighed by), so an ambiguous match, a
+/// confused colour or an outlier that falls near a landmark of its colour
+/// neither pulls the estimate nor shrinks its covariance as if it were
+/// certainly right.
+fn match_weight(g: f32, others: f32) -> f32 {
+    if g + others > 0.0 {
+        g / (g + others)
+    } else {
+        1.0
+    }
+}
+
+/// The covariance about the cloud's mean when the track (`prior`) and the
+/// cloud disagree by `d` (track − cloud): with either equally likely to be
+/// right, the second moment about the cloud's mean is
+/// `½ Pc + ½ (Pt + d dᵀ)`.
+fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
+    let dd = [
+        d[0] * d[0],
+        d[0] * d[1],
+        d[0] * d[2],
+        d[1] * d[1],
+        d[1] * d[2],
+        d[2] * d[2],
+    ];
+    let mut out = [0.0f32; 6];
+    for (((o, c), t), dd) in out.iter_mut().zip(cloud).zip(track).zip(&dd) {
+        *o = 0.5 * (*c + (*t + *dd));
+    }
+    out
+}
+
 impl<const N: usize> ParticleFilter<N> {
     /// Whether the estimate is the refined one (the cloud is concentrated
     /// and the track agrees with it), rather than the cloud's moments.
@@ -265,15 +311,19 @@ impl<const N: usize> ParticleFilter<N> {
             }
             s
         };
-        let apart = nees(&both, diff(prior.pose, cloud.pose));
+        let d = diff(prior.pose, cloud.pose);
+        let apart = nees(&both, d);
         if apart.is_nan() || apart >= DISAGREE_NEES {
             if !self.track_fits_better(prior.pose, cloud.pose, assoc) {
-                self.track = Some(cloud);
+                self.track = Some(Estimate {
+                    cov: disagreement_cov(&cloud.cov, &prior.cov, d),
+                    ..cloud
+                });
                 return;
             }
             // The cloud is stuck on a worse fit than the track (a tight
             // cloud cannot diffuse to a mode a metre away): it follows.
-            self.shift_cloud(diff(prior.pose, cloud.pose));
+            self.shift_cloud(d);
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some(t) if t.pose.is_finite() => Some(Estimate {
@@ -348,19 +398,33 @@ impl<const N: usize> ParticleFilter<N> {
                 *b = bearing(m, l.x, l.y);
             }
         }
-        // Match once, at the prior mean; keep the detections within the gate.
-        let mut targets: heapless::Vec<(f32, f32, f32), { crate::hal::MAX_DETECTIONS }> =
+        // The density of a detection that is not its match's (an outlier,
+        // and for a class-only one also a confused colour), relative to the
+        // inlier peak: what a match is weighed against (see `match_weight`).
+        let rho_known = if floor > f32::NEG_INFINITY {
+            kernel::exp_neg(floor)
+        } else {
+            0.0
+        };
+        let rho_class = rho_known + self.config.wrong_class_density();
+        // Match once, at the prior mean; keep the detections within the gate
+        // with the probability that the match is right.
+        let mut targets: heapless::Vec<(f32, f32, f32, f32), { 2 * crate::hal::MAX_DETECTIONS }> =
             heapless::Vec::new();
+        let mut agreeing = 0usize;
         for a in assoc {
             // The squared innovation and the landmark it is to.
-            let target = match a.target {
+            // The match and, for a colour, the runner-up of its colour:
+            // (squared innovation, landmark) each.
+            let (first, second, rho) = match a.target {
                 Target::Known { x, y } => {
                     let e = wrap(a.bearing - bearing(m, x, y));
-                    Some((e * e, x, y))
+                    (Some((e * e, x, y)), None, rho_known)
                 }
                 Target::Class(class) => {
-                    // The same-class landmark nearest in bearing.
+                    // The two same-class landmarks nearest in bearing.
                     let mut best: Option<(f32, f32, f32)> = None;
+                    let mut next: Option<(f32, f32, f32)> = None;
                     for (l, b) in map.iter().zip(&from_m) {
                         if l.class != class {
                             continue;
@@ -368,20 +432,28 @@ impl<const N: usize> ParticleFilter<N> {
                         let e = wrap(a.bearing - b);
                         let e2 = e * e;
                         if best.is_none_or(|b| e2 < b.0) {
+                            next = best;
                             best = Some((e2, l.x, l.y));
+                        } else if next.is_none_or(|n| e2 < n.0) {
+                            next = Some((e2, l.x, l.y));
                         }
                     }
-                    best
+                    (best, next, rho_class)
                 }
             };
-            if let Some((e2, lx, ly)) = target {
-                if e2 <= gate {
-                    // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
-                    let _ = targets.push((lx, ly, a.bearing));
+            let in_gate = |t: Option<(f32, f32, f32)>| t.filter(|t| t.0 <= gate);
+            if let Some((e2, lx, ly)) = in_gate(first) {
+                let g1 = kernel::exp_neg(-e2 * (0.5 / var));
+                let g2 = in_gate(second).map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
+                // Cannot overflow: two targets per detection at most.
+                let _ = targets.push((lx, ly, a.bearing, match_weight(g1, g2 + rho)));
+                if let Some((_, lx2, ly2)) = in_gate(second) {
+                    let _ = targets.push((lx2, ly2, a.bearing, match_weight(g2, g1 + rho)));
                 }
+                agreeing += 1;
             }
         }
-        if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * targets.len() < assoc.len() {
+        if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * agreeing < assoc.len() {
             return None;
         }
         let info0 = inverse(&prior.cov)?;
@@ -391,7 +463,7 @@ impl<const N: usize> ParticleFilter<N> {
         for _ in 0..ITERATIONS {
             let mut info = info0;
             let mut g = mul_vec(&info0, diff(m, x));
-            for &(lx, ly, z) in &targets {
+            for &(lx, ly, z, w) in &targets {
                 let (dx, dy) = (lx - x.x, ly - x.y);
                 let r2 = dx * dx + dy * dy;
                 if r2.is_nan() || r2 <= 0.0 {
@@ -407,11 +479,12 @@ impl<const N: usize> ParticleFilter<N> {
                     h[1] * h[2],
                     h[2] * h[2],
                 ];
+                let wv = w * inv_var;
                 for (v, hh) in info.iter_mut().zip(&hh) {
-                    *v += *hh * inv_var;
+                    *v += *hh * wv;
                 }
                 for (gi, hi) in g.iter_mut().zip(&h) {
-                    *gi += *hi * e * inv_var;
+                    *gi += *hi * e * wv;
                 }
             }
             cov = inverse(&info)?;
@@ -452,6 +525,31 @@ mod tests {
         assert!(inverse(&[-1.0, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
         assert!(inverse(&[f32::NAN, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
         assert_eq!(nees(&[1.0, 0.0, 0.0, 4.0, 0.0, 1.0], [1.0, 2.0, 0.0]), 2.0);
+    }
+
+    #[test]
+    fn a_match_weighs_by_the_chance_it_is_right() {
+        // Nothing else could explain it: certain.
+        assert_eq!(match_weight(0.3, 0.0), 1.0);
+        assert_eq!(match_weight(0.0, 0.0), 1.0);
+        // Two candidates that fit equally well: one half each.
+        assert_eq!(match_weight(0.4, 0.4), 0.5);
+        // Falls with the innovation against the same wrong-match density.
+        let rho = kernel::exp_neg(-2.0);
+        assert!(match_weight(kernel::exp_neg(0.0), rho) > 0.85);
+        assert!(match_weight(kernel::exp_neg(-6.0), rho) < 0.05);
+    }
+
+    #[test]
+    fn disagreement_covers_both_means() {
+        let p = [0.01, 0.0, 0.0, 0.01, 0.0, 0.001];
+        let d = [1.0, 0.0, 0.0];
+        let c = disagreement_cov(&p, &p, d);
+        assert!((c[0] - 0.51).abs() < 1e-6 && (c[3] - 0.01).abs() < 1e-6);
+        // The track's mean lies inside the result's 99 % ellipse about the
+        // cloud's (χ²₃ 11.34), far outside the cloud's own.
+        assert!(nees(&c, d) < 11.34);
+        assert!(nees(&p, d) > 50.0);
     }
 
     #[test]
