@@ -65,6 +65,16 @@ pub enum FeedResult<'a, T> {
     },
 }
 
+/// What [`FrameAccumulator::next_frame`] found.
+enum Next<'a> {
+    /// No frame ended in the input.
+    Incomplete,
+    /// An overlong frame ended; the input after it.
+    Overflowed(&'a [u8]),
+    /// A frame of this many bytes is in the buffer; the input after it.
+    Frame(usize, &'a [u8]),
+}
+
 /// Collects COBS frames of at most `N` bytes (delimiter excluded) and
 /// decodes them. `N = `[`MAX_FRAME_LEN`](crate::MAX_FRAME_LEN) holds every
 /// message of this protocol.
@@ -110,20 +120,33 @@ impl<const N: usize> FrameAccumulator<N> {
     /// and returns [`FeedResult::Consumed`]. Call again with `remaining`
     /// until `Consumed`. Never panics.
     pub fn feed<'a, T: DeserializeOwned>(&mut self, input: &'a [u8]) -> FeedResult<'a, T> {
+        match self.next_frame(input) {
+            Next::Incomplete => FeedResult::Consumed,
+            Next::Overflowed(remaining) => FeedResult::Error {
+                error: Error::FrameTooLong,
+                remaining,
+            },
+            Next::Frame(len, remaining) => match decode_frame::<T>(&mut self.buf[..len]) {
+                Ok(msg) => FeedResult::Success { msg, remaining },
+                Err(error) => FeedResult::Error { error, remaining },
+            },
+        }
+    }
+
+    /// Takes bytes up to the end of the next non-empty frame: its length in
+    /// `buf` and the input after it.
+    fn next_frame<'a>(&mut self, input: &'a [u8]) -> Next<'a> {
         let mut input = input;
         loop {
             let Some(end) = input.iter().position(|&b| b == 0x00) else {
                 self.take(input);
-                return FeedResult::Consumed;
+                return Next::Incomplete;
             };
             let (part, rest) = (&input[..end], &input[end + 1..]);
             self.take(part);
             if self.overflowed {
                 self.reset();
-                return FeedResult::Error {
-                    error: Error::FrameTooLong,
-                    remaining: rest,
-                };
+                return Next::Overflowed(rest);
             }
             if self.len == 0 {
                 // An empty frame: a flush, not a message.
@@ -132,16 +155,7 @@ impl<const N: usize> FrameAccumulator<N> {
             }
             let len = self.len;
             self.len = 0;
-            return match decode_frame::<T>(&mut self.buf[..len]) {
-                Ok(msg) => FeedResult::Success {
-                    msg,
-                    remaining: rest,
-                },
-                Err(error) => FeedResult::Error {
-                    error,
-                    remaining: rest,
-                },
-            };
+            return Next::Frame(len, rest);
         }
     }
 

@@ -182,7 +182,8 @@ impl StepOutput {
     }
 }
 
-/// Link counters since the firmware started.
+/// Link counters since the firmware started, and the deepest its stack
+/// has been.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct LinkStats {
@@ -196,11 +197,16 @@ pub struct LinkStats {
     pub overflows: u32,
     /// Steps refused for a sequence number out of order.
     pub out_of_order: u32,
+    /// The stack's high-water mark since boot, bytes: how deep the
+    /// firmware's stack has ever been (a board paints its stack at boot
+    /// and finds where the paint ends); 0 where nothing measures it (the
+    /// in-process node).
+    pub stack_peak_bytes: u32,
 }
 
 impl LinkStats {
     /// Longest encoding, bytes.
-    pub const MAX_WIRE_LEN: usize = 5 * size::U32;
+    pub const MAX_WIRE_LEN: usize = 6 * size::U32;
 }
 
 /// Why the firmware refused a message, on the wire.

@@ -35,7 +35,7 @@ use serde::Serialize;
 
 /// The protocol version this crate speaks: the first raw byte of every
 /// frame. Any change to the byte layout of `SPEC.md` bumps it.
-pub const PROTOCOL_VERSION: u8 = 4;
+pub const PROTOCOL_VERSION: u8 = 5;
 
 /// Raw bytes before the postcard body: the version byte.
 pub const HEADER_LEN: usize = 1;
@@ -141,10 +141,23 @@ pub fn encode_device(msg: &DeviceMsg, out: &mut [u8]) -> Result<usize> {
 /// ([`Error::Decode`]) and that nothing follows it
 /// ([`Error::TrailingBytes`]). Never panics.
 pub fn decode_frame<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T> {
-    let frame = match frame.split_last_mut() {
-        Some((0x00, body)) => body,
-        _ => frame,
+    let body = frame_body(frame)?;
+    let (msg, rest) = postcard::take_from_bytes::<T>(body).map_err(Error::Decode)?;
+    if rest.is_empty() {
+        Ok(msg)
+    } else {
+        Err(Error::TrailingBytes)
+    }
+}
+
+/// The checked postcard body of one complete frame (COBS decoded in
+/// place, CRC and version checked).
+fn frame_body(frame: &mut [u8]) -> Result<&[u8]> {
+    let end = match frame.last() {
+        Some(0x00) => frame.len() - 1,
+        _ => frame.len(),
     };
+    let frame = &mut frame[..end];
     if frame.is_empty() || frame.contains(&0x00) {
         return Err(Error::Malformed);
     }
@@ -160,12 +173,7 @@ pub fn decode_frame<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T> {
     if version != PROTOCOL_VERSION {
         return Err(Error::Version { got: version });
     }
-    let (msg, rest) = postcard::take_from_bytes::<T>(body).map_err(Error::Decode)?;
-    if rest.is_empty() {
-        Ok(msg)
-    } else {
-        Err(Error::TrailingBytes)
-    }
+    Ok(body)
 }
 
 /// Decodes one complete frame holding a [`HostMsg`] (see [`decode_frame`]).

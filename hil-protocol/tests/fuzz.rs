@@ -209,12 +209,13 @@ fn device_msg() -> impl Strategy<Value = DeviceMsg> {
                 particles,
             }
         ),
-        any::<[u32; 5]>().prop_map(|s| DeviceMsg::Stats(LinkStats {
+        any::<[u32; 6]>().prop_map(|s| DeviceMsg::Stats(LinkStats {
             frames_ok: s[0],
             crc_errors: s[1],
             decode_errors: s[2],
             overflows: s[3],
             out_of_order: s[4],
+            stack_peak_bytes: s[5],
         })),
         (0..ErrorCode::ALL.len(), any::<u32>()).prop_map(|(i, detail)| DeviceMsg::Error {
             code: ErrorCode::ALL[i],

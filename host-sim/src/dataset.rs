@@ -85,6 +85,10 @@ pub struct DetectionLine {
     pub id: Option<u16>,
 }
 
+fn one_try() -> u32 {
+    1
+}
+
 /// One step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepLine {
@@ -106,6 +110,11 @@ pub struct StepLine {
     pub delivered: bool,
     /// Whether the step's output reached the host.
     pub answered: bool,
+    /// How many times the host sent the step (more than 1: its input or
+    /// answer was lost or damaged and the step was retransmitted; the
+    /// firmware stepped once). Absent in older files: 1.
+    #[serde(default = "one_try")]
+    pub tries: u32,
     /// The true pose `[x, y, θ]` at the time of the readings.
     pub truth: [f64; 3],
 }

@@ -407,6 +407,7 @@ fn drive(
         if let Some(line) = data.steps.last_mut() {
             line.delivered = res.delivered;
             line.answered = res.output.is_some();
+            line.tries = res.tries;
         }
         if let Some(o) = res.output {
             wheels = WheelSpeeds {
@@ -475,6 +476,7 @@ fn step_line(input: &StepInput, truth: Pose, dt: f32) -> StepLine {
             .collect(),
         delivered: true,
         answered: true,
+        tries: 1,
         truth: [truth.x, truth.y, truth.theta].map(f64::from),
     }
 }

@@ -7,8 +7,12 @@
 //!   filter step (predict, update with resampling, estimate) for each case
 //!   of the board's `bench` binary, run in QEMU under `-icount shift=0`
 //!   (`host_sim::bench::run_qemu_bench`), with each math backend;
-//! - `board`: the HIL node ELF's `.text`, `.rodata` and static RAM, and the
-//!   Cortex-M4F's `size_of` of a 1000-particle node and filter;
+//! - `board`: the HIL node ELF's `.text`, `.rodata` and static RAM, the
+//!   Cortex-M4F's `size_of` of a 1000-particle node and filter, and the
+//!   node's stack high-water mark in QEMU (its stack is painted at boot,
+//!   `Stats` reports where the paint ends): after `Hello` and `GetStats`
+//!   alone (the frame decoder and dispatch: [`stack_peaks`]) and after a
+//!   100-step default run at 100 particles;
 //! - `memory`: RAM bytes per particle, resampling scratch included.
 //!
 //! The test fails when any number is more than 10% over its budget (or has
@@ -25,7 +29,10 @@
 
 use firmware::filter::ParticleFilter;
 use host_sim::bench::{self, MathBackend, Metrics};
+use host_sim::config::SimConfig;
+use host_sim::link::{Client, QemuTransport};
 use host_sim::qemu;
+use host_sim::sim::Target;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -103,12 +110,55 @@ fn measure_qemu(dir: &Path, measured: &mut Metrics) {
         node.static_ram() as f64,
     );
 
+    let (decode, run) = stack_peaks(&dir.join(qemu::BOARD_BIN));
+    set(
+        measured,
+        "board",
+        "hil_node_stack_decode_bytes",
+        f64::from(decode),
+    );
+    set(
+        measured,
+        "board",
+        "hil_node_stack_run_bytes",
+        f64::from(run),
+    );
+
     // The micromath build (its own target directory; about 45 s from cold).
     let mm_dir = bench::build_board(MathBackend::Micromath).unwrap_or_else(|e| panic!("{e}"));
     let mm =
         bench::run_qemu_bench(&mm_dir.join(bench::BENCH_BIN)).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(mm.math, MathBackend::Micromath);
     bench::qemu_metrics(&mm, measured);
+}
+
+/// The HIL node's stack high-water marks in QEMU, bytes: on a fresh boot
+/// after `Hello` and `GetStats` (what receiving and answering a frame takes:
+/// the decoder's stack), and after a 100-step default run at 100
+/// particles (set-up, steps, the final `GetStats`).
+fn stack_peaks(elf: &Path) -> (u32, u32) {
+    let board = qemu::QemuBoard::launch(elf, &qemu::QemuOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut client = Client::new(Box::new(QemuTransport(board)), None);
+    client.hello().unwrap_or_else(|e| panic!("{e}"));
+    let decode = client
+        .firmware_stats()
+        .unwrap_or_else(|e| panic!("{e}"))
+        .expect("the node answers GetStats")
+        .stack_peak_bytes;
+    drop(client);
+    let cfg = SimConfig {
+        particles: 100,
+        ..tests::cfg(100, 5)
+    };
+    let out = tests::run_on(&cfg, Target::Qemu(Some(elf.to_path_buf())), None);
+    let run = out
+        .link
+        .and_then(|l| l.firmware)
+        .and_then(|f| f.stack_peak_bytes)
+        .expect("the QEMU node reports its stack peak");
+    assert!(decode > 0 && run >= decode, "stack peaks {decode} / {run}");
+    (decode, run)
 }
 
 fn rustc_version() -> String {
@@ -169,8 +219,11 @@ fn costs_stay_within_budget() {
             "(docs/BENCHMARKS.md says what each number is).",
             "",
             "[qemu_libm], [qemu_micromath]: instructions per particle-step,",
-            "  instructions_per_particle_step_p<particles>_d<detections>.",
-            "[board]: the HIL node ELF (qemu-mps2-an386) and size_of on the M4F.",
+            "  instructions_per_particle_step_p<particles>_d<detections>, with",
+            "  _class (colours only) or _class_c10 (10 % confusion).",
+            "[board]: the HIL node ELF (qemu-mps2-an386), size_of on the M4F, and",
+            "  the node's stack high-water mark in QEMU (after Hello: decode; after",
+            "  a 100-step run at 100 particles: run), bytes.",
             "[memory]: RAM bytes per particle, resampling scratch included.",
         ];
         let recorded = format!("Recorded with {}.", rustc_version());

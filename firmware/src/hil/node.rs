@@ -14,8 +14,9 @@ use crate::map::Bounds;
 use heapless::Vec;
 use hil_protocol::{
     encode_device, DeviceMsg, ErrorCode, FeedResult, FrameAccumulator, HostMsg, LinkStats,
-    StepInput, StepOutput, WirePlanHeader, WireSegment, MAX_FRAME_LEN, PARTICLES_PER_CHUNK,
-    PROTOCOL_VERSION,
+    StepInput, StepOutput, WireConfig, WireLandmark, WirePlanHeader, WireSegment,
+    LANDMARKS_PER_MSG, MAX_FRAME_LEN, PARTICLES_PER_CHUNK, PROTOCOL_VERSION, SEGMENTS_PER_MSG,
+    WAYPOINTS_PER_MSG,
 };
 
 /// A plan being received in pieces.
@@ -58,8 +59,13 @@ impl Batch {
 /// The HIL node: an [`App`] of `N` particles, `L` landmarks and `W` plan
 /// entries, driven by host frames.
 pub struct HilNode<const N: usize, const L: usize, const W: usize> {
-    app: App<N, L, W>,
     rx: FrameAccumulator<MAX_FRAME_LEN>,
+    node: Node<N, L, W>,
+}
+
+/// Everything of the node but its receiver: what handles a message.
+struct Node<const N: usize, const L: usize, const W: usize> {
+    app: App<N, L, W>,
     tx: [u8; MAX_FRAME_LEN],
     plan: PendingPlan<W>,
     /// The last executed step's `seq` (0: none since reset).
@@ -74,6 +80,9 @@ pub struct HilNode<const N: usize, const L: usize, const W: usize> {
     /// The target's step timer: a free-running counter read before and
     /// after each step (cycles, instructions), if the board has one.
     counter: Option<fn() -> u32>,
+    /// The target's stack high-water mark in bytes, if the board
+    /// measures it (reported in `Stats`).
+    stack_peak: Option<fn() -> u32>,
 }
 
 impl<const N: usize, const L: usize, const W: usize> Default for HilNode<N, L, W> {
@@ -86,53 +95,57 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     /// A node waiting for its configuration.
     pub fn new() -> Self {
         HilNode {
-            app: App::unconfigured(Bounds::square(1.0)),
             rx: FrameAccumulator::new(),
-            tx: [0; MAX_FRAME_LEN],
-            plan: PendingPlan::Idle,
-            last_seq: 0,
-            last_output: None,
-            stats: LinkStats::default(),
-            dropped_frames: 0,
-            boot: 1,
-            reboot: false,
-            counter: None,
+            node: Node::new(),
         }
     }
 
     /// Sets the boot number the node's `Hello` reports (1 if never set):
     /// a board counts its boots in RAM that survives a reset.
     pub fn set_boot(&mut self, boot: u32) {
-        self.boot = boot;
+        self.node.boot = boot;
     }
 
     /// The boot number `Hello` reports.
     pub fn boot(&self) -> u32 {
-        self.boot
+        self.node.boot
     }
 
     /// Gives the node the target's free-running counter (a DWT cycle
     /// counter, an instruction count): each step's `step_cycles` is its
     /// difference across the step (wrapping). Without one it is 0.
     pub fn set_step_counter(&mut self, counter: fn() -> u32) {
-        self.counter = Some(counter);
+        self.node.counter = Some(counter);
+    }
+
+    /// Gives the node the board's stack high-water mark (bytes since
+    /// boot, e.g. from a stack painted at start-up): `Stats` reports it as
+    /// `stack_peak_bytes`. Without one it is 0.
+    pub fn set_stack_probe(&mut self, peak_bytes: fn() -> u32) {
+        self.node.stack_peak = Some(peak_bytes);
     }
 
     /// Whether the host asked for a reboot (`HostMsg::Reboot`, already
     /// acknowledged): the board should reset itself now; the in-process
     /// node is replaced by a fresh one with the next boot number.
     pub fn reboot_requested(&self) -> bool {
-        self.reboot
+        self.node.reboot
     }
 
     /// The app (to inspect it in tests and on the host).
     pub fn app(&self) -> &App<N, L, W> {
-        &self.app
+        &self.node.app
+    }
+
+    /// The app, to give it what the host measures with (its filter clock,
+    /// `App::set_filter_clock`); changing its state breaks the run.
+    pub fn app_mut(&mut self) -> &mut App<N, L, W> {
+        &mut self.node.app
     }
 
     /// What the node has counted on its link.
     pub fn stats(&self) -> LinkStats {
-        self.stats
+        self.node.stats()
     }
 
     /// Takes bytes from the link, in any chunks, and writes the answer to
@@ -148,30 +161,65 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
             window = match self.rx.feed::<HostMsg>(window) {
                 FeedResult::Consumed => break,
                 FeedResult::Success { msg, remaining } => {
-                    self.stats.frames_ok = self.stats.frames_ok.wrapping_add(1);
-                    self.handle(&msg, out)?;
+                    let stats = &mut self.node.stats;
+                    stats.frames_ok = stats.frames_ok.wrapping_add(1);
+                    self.node.handle(&msg, out)?;
                     remaining
                 }
                 FeedResult::Error { error, remaining } => {
-                    let code = error.code();
-                    match code {
-                        ErrorCode::Crc => self.stats.crc_errors += 1,
-                        ErrorCode::FrameTooLong => self.stats.overflows += 1,
-                        _ => self.stats.decode_errors += 1,
-                    }
-                    self.dropped_frames = self.dropped_frames.wrapping_add(1);
-                    self.send(
-                        &DeviceMsg::Error {
-                            code,
-                            detail: error.detail(),
-                        },
-                        out,
-                    )?;
+                    self.node.refused(error, out)?;
                     remaining
                 }
             };
         }
         Ok(())
+    }
+}
+
+impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
+    fn new() -> Self {
+        Node {
+            app: App::unconfigured(Bounds::square(1.0)),
+            tx: [0; MAX_FRAME_LEN],
+            plan: PendingPlan::Idle,
+            last_seq: 0,
+            last_output: None,
+            stats: LinkStats::default(),
+            dropped_frames: 0,
+            boot: 1,
+            reboot: false,
+            counter: None,
+            stack_peak: None,
+        }
+    }
+
+    fn stats(&self) -> LinkStats {
+        LinkStats {
+            stack_peak_bytes: self.stack_peak.map_or(0, |peak| peak()),
+            ..self.stats
+        }
+    }
+
+    /// Counts a frame that did not decode and answers it.
+    fn refused<Wr: embedded_io::Write>(
+        &mut self,
+        error: hil_protocol::Error,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        let code = error.code();
+        match code {
+            ErrorCode::Crc => self.stats.crc_errors += 1,
+            ErrorCode::FrameTooLong => self.stats.overflows += 1,
+            _ => self.stats.decode_errors += 1,
+        }
+        self.dropped_frames = self.dropped_frames.wrapping_add(1);
+        self.send(
+            &DeviceMsg::Error {
+                code,
+                detail: error.detail(),
+            },
+            out,
+        )
     }
 
     fn send<Wr: embedded_io::Write>(
@@ -254,26 +302,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
                     out,
                 )
             }
-            HostMsg::Configure(w) => {
-                let Some(cfg) = app_config(w) else {
-                    return self.error(ErrorCode::InvalidConfig, 0, out);
-                };
-                if (cfg.particles as usize) > N {
-                    return self.error(ErrorCode::Capacity, N as u32, out);
-                }
-                // KLD sampling clamps its particle count to
-                // [min_particles, min(max_particles, N)]: a floor above the
-                // capacity would make that range empty (found by the
-                // `config` fuzz target, fuzz/corpus/config/kld-min-above-capacity).
-                let f = &cfg.filter;
-                if f.kld.enabled && (f.kld.min_particles as usize) > N {
-                    return self.error(ErrorCode::Capacity, N as u32, out);
-                }
-                match self.app.configure(cfg) {
-                    Ok(()) => self.ack(msg, out),
-                    Err(_) => self.error(ErrorCode::InvalidConfig, 0, out),
-                }
-            }
+            HostMsg::Configure(w) => self.configure(msg, w, out),
             HostMsg::ClearMap { bounds } => {
                 let b = Bounds {
                     min_x: bounds[0],
@@ -287,117 +316,18 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
                 }
             }
             HostMsg::AddLandmarks { first, landmarks } => {
-                let map = self.app.map();
-                match Batch::at(*first, map.len(), landmarks.len()) {
-                    Batch::Append => {}
-                    Batch::InPlace(at) => {
-                        let placed = &map.landmarks()[at..at + landmarks.len()];
-                        let same = landmarks
-                            .iter()
-                            .zip(placed)
-                            .all(|(w, l)| landmark(w) == Some(*l));
-                        return self.repeat(msg, same, map.len(), out);
-                    }
-                    Batch::OutOfOrder => {
-                        return self.error(ErrorCode::OutOfOrder, map.len() as u32, out)
-                    }
-                }
-                // Whole or not at all: check everything first.
-                if map.len() + landmarks.len() > L {
-                    return self.error(ErrorCode::Capacity, L as u32, out);
-                }
-                let mut trial = map.clone();
-                for (i, w) in landmarks.iter().enumerate() {
-                    let ok = landmark(w).is_some_and(|l| trial.push(l).is_ok());
-                    if !ok {
-                        return self.error(ErrorCode::InvalidMap, i as u32, out);
-                    }
-                }
-                *self.app.map_mut() = trial;
-                self.ack(msg, out)
+                self.add_landmarks(msg, first, landmarks, out)
             }
-            HostMsg::SetPlan(header) => {
-                self.plan = match *header {
-                    WirePlanHeader::Idle => PendingPlan::Idle,
-                    WirePlanHeader::Random { margin_m, seed } => {
-                        PendingPlan::Random { margin_m, seed }
-                    }
-                    WirePlanHeader::Waypoints => PendingPlan::Waypoints(Vec::new()),
-                    WirePlanHeader::Commands => PendingPlan::Commands(Vec::new()),
-                };
-                self.app.set_plan(Plan::Idle);
-                self.ack(msg, out)
-            }
-            HostMsg::AddWaypoints { first, points } => {
-                let PendingPlan::Waypoints(list) = &mut self.plan else {
-                    return self.error(ErrorCode::InvalidPlan, 0, out);
-                };
-                let len = list.len();
-                match Batch::at(*first, len, points.len()) {
-                    Batch::Append => {}
-                    Batch::InPlace(at) => {
-                        let same = points
-                            .iter()
-                            .zip(&list[at..])
-                            .all(|(p, q)| (p[0], p[1]) == *q);
-                        return self.repeat(msg, same, len, out);
-                    }
-                    Batch::OutOfOrder => return self.error(ErrorCode::OutOfOrder, len as u32, out),
-                }
-                if len + points.len() > W {
-                    return self.error(ErrorCode::Capacity, W as u32, out);
-                }
-                if let Some(i) = points
-                    .iter()
-                    .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-                {
-                    return self.error(ErrorCode::InvalidPlan, i as u32, out);
-                }
-                for p in points {
-                    // Cannot fail: the capacity was checked above.
-                    let _ = list.push((p[0], p[1]));
-                }
-                self.app.set_plan(Plan::Idle);
-                self.ack(msg, out)
-            }
+            HostMsg::SetPlan(header) => self.set_plan(msg, header, out),
+            HostMsg::AddWaypoints { first, points } => self.add_waypoints(msg, first, points, out),
             HostMsg::AddSegments { first, segments } => {
-                let PendingPlan::Commands(list) = &mut self.plan else {
-                    return self.error(ErrorCode::InvalidPlan, 0, out);
-                };
-                let seg = |s: &WireSegment| Segment {
-                    speed_mps: s.speed_mps,
-                    turn_rate_rps: s.turn_rate_rps,
-                    duration_s: s.duration_s,
-                };
-                let len = list.len();
-                match Batch::at(*first, len, segments.len()) {
-                    Batch::Append => {}
-                    Batch::InPlace(at) => {
-                        let same = segments.iter().zip(&list[at..]).all(|(s, q)| seg(s) == *q);
-                        return self.repeat(msg, same, len, out);
-                    }
-                    Batch::OutOfOrder => return self.error(ErrorCode::OutOfOrder, len as u32, out),
-                }
-                if len + segments.len() > W {
-                    return self.error(ErrorCode::Capacity, W as u32, out);
-                }
-                if let Some(i) = segments
-                    .iter()
-                    .position(|s| Plan::<1>::commands(&[seg(s)]).is_err())
-                {
-                    return self.error(ErrorCode::InvalidPlan, i as u32, out);
-                }
-                for s in segments {
-                    let _ = list.push(seg(s));
-                }
-                self.app.set_plan(Plan::Idle);
-                self.ack(msg, out)
+                self.add_segments(msg, first, segments, out)
             }
             HostMsg::Reset => self.reset(msg, out),
             HostMsg::Step(input) => self.step(input, out),
             HostMsg::RequestParticles { seq } => self.particles(*seq, out),
             HostMsg::GetStats => {
-                let stats = self.stats;
+                let stats = self.stats();
                 self.send(&DeviceMsg::Stats(stats), out)
             }
             HostMsg::Reboot => {
@@ -407,6 +337,172 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
         }
     }
 
+    // The set-up messages' handlers are not inlined into `handle` (nor the
+    // step into it): each one's temporaries (a plan, a trial map: tens of
+    // kilobytes at a board's capacities) are then on the stack only while
+    // that message is handled, and receiving a frame costs what decoding
+    // and dispatching it does (`stack_peak_bytes` after `Hello`).
+    #[inline(never)]
+    fn configure<Wr: embedded_io::Write>(
+        &mut self,
+        msg: &HostMsg,
+        w: &WireConfig,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        let Some(cfg) = app_config(w) else {
+            return self.error(ErrorCode::InvalidConfig, 0, out);
+        };
+        if (cfg.particles as usize) > N {
+            return self.error(ErrorCode::Capacity, N as u32, out);
+        }
+        // KLD sampling clamps its particle count to
+        // [min_particles, min(max_particles, N)]: a floor above the
+        // capacity would make that range empty (found by the
+        // `config` fuzz target, fuzz/corpus/config/kld-min-above-capacity).
+        let f = &cfg.filter;
+        if f.kld.enabled && (f.kld.min_particles as usize) > N {
+            return self.error(ErrorCode::Capacity, N as u32, out);
+        }
+        match self.app.configure(cfg) {
+            Ok(()) => self.ack(msg, out),
+            Err(_) => self.error(ErrorCode::InvalidConfig, 0, out),
+        }
+    }
+
+    #[inline(never)]
+    fn add_landmarks<Wr: embedded_io::Write>(
+        &mut self,
+        msg: &HostMsg,
+        first: &u16,
+        landmarks: &Vec<WireLandmark, LANDMARKS_PER_MSG>,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        let map = self.app.map();
+        match Batch::at(*first, map.len(), landmarks.len()) {
+            Batch::Append => {}
+            Batch::InPlace(at) => {
+                let placed = &map.landmarks()[at..at + landmarks.len()];
+                let same = landmarks
+                    .iter()
+                    .zip(placed)
+                    .all(|(w, l)| landmark(w) == Some(*l));
+                return self.repeat(msg, same, map.len(), out);
+            }
+            Batch::OutOfOrder => return self.error(ErrorCode::OutOfOrder, map.len() as u32, out),
+        }
+        // Whole or not at all: check everything first.
+        if map.len() + landmarks.len() > L {
+            return self.error(ErrorCode::Capacity, L as u32, out);
+        }
+        let mut trial = map.clone();
+        for (i, w) in landmarks.iter().enumerate() {
+            let ok = landmark(w).is_some_and(|l| trial.push(l).is_ok());
+            if !ok {
+                return self.error(ErrorCode::InvalidMap, i as u32, out);
+            }
+        }
+        *self.app.map_mut() = trial;
+        self.ack(msg, out)
+    }
+
+    #[inline(never)]
+    fn set_plan<Wr: embedded_io::Write>(
+        &mut self,
+        msg: &HostMsg,
+        header: &WirePlanHeader,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        self.plan = match *header {
+            WirePlanHeader::Idle => PendingPlan::Idle,
+            WirePlanHeader::Random { margin_m, seed } => PendingPlan::Random { margin_m, seed },
+            WirePlanHeader::Waypoints => PendingPlan::Waypoints(Vec::new()),
+            WirePlanHeader::Commands => PendingPlan::Commands(Vec::new()),
+        };
+        self.app.set_plan(Plan::Idle);
+        self.ack(msg, out)
+    }
+
+    #[inline(never)]
+    fn add_waypoints<Wr: embedded_io::Write>(
+        &mut self,
+        msg: &HostMsg,
+        first: &u16,
+        points: &Vec<[f32; 2], WAYPOINTS_PER_MSG>,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        let PendingPlan::Waypoints(list) = &mut self.plan else {
+            return self.error(ErrorCode::InvalidPlan, 0, out);
+        };
+        let len = list.len();
+        match Batch::at(*first, len, points.len()) {
+            Batch::Append => {}
+            Batch::InPlace(at) => {
+                let same = points
+                    .iter()
+                    .zip(&list[at..])
+                    .all(|(p, q)| (p[0], p[1]) == *q);
+                return self.repeat(msg, same, len, out);
+            }
+            Batch::OutOfOrder => return self.error(ErrorCode::OutOfOrder, len as u32, out),
+        }
+        if len + points.len() > W {
+            return self.error(ErrorCode::Capacity, W as u32, out);
+        }
+        if let Some(i) = points
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
+            return self.error(ErrorCode::InvalidPlan, i as u32, out);
+        }
+        for p in points {
+            // Cannot fail: the capacity was checked above.
+            let _ = list.push((p[0], p[1]));
+        }
+        self.app.set_plan(Plan::Idle);
+        self.ack(msg, out)
+    }
+
+    #[inline(never)]
+    fn add_segments<Wr: embedded_io::Write>(
+        &mut self,
+        msg: &HostMsg,
+        first: &u16,
+        segments: &Vec<WireSegment, SEGMENTS_PER_MSG>,
+        out: &mut Wr,
+    ) -> Result<(), Wr::Error> {
+        let PendingPlan::Commands(list) = &mut self.plan else {
+            return self.error(ErrorCode::InvalidPlan, 0, out);
+        };
+        let seg = |s: &WireSegment| Segment {
+            speed_mps: s.speed_mps,
+            turn_rate_rps: s.turn_rate_rps,
+            duration_s: s.duration_s,
+        };
+        let len = list.len();
+        match Batch::at(*first, len, segments.len()) {
+            Batch::Append => {}
+            Batch::InPlace(at) => {
+                let same = segments.iter().zip(&list[at..]).all(|(s, q)| seg(s) == *q);
+                return self.repeat(msg, same, len, out);
+            }
+            Batch::OutOfOrder => return self.error(ErrorCode::OutOfOrder, len as u32, out),
+        }
+        if len + segments.len() > W {
+            return self.error(ErrorCode::Capacity, W as u32, out);
+        }
+        if let Some(i) = segments
+            .iter()
+            .position(|s| Plan::<1>::commands(&[seg(s)]).is_err())
+        {
+            return self.error(ErrorCode::InvalidPlan, i as u32, out);
+        }
+        for s in segments {
+            let _ = list.push(seg(s));
+        }
+        self.app.set_plan(Plan::Idle);
+        self.ack(msg, out)
+    }
+    #[inline(never)]
     fn reset<Wr: embedded_io::Write>(
         &mut self,
         msg: &HostMsg,
@@ -430,6 +526,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
         }
     }
 
+    #[inline(never)]
     fn step<Wr: embedded_io::Write>(
         &mut self,
         input: &StepInput,
@@ -478,6 +575,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
         }
     }
 
+    #[inline(never)]
     fn particles<Wr: embedded_io::Write>(
         &mut self,
         seq: u32,

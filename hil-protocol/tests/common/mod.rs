@@ -303,6 +303,7 @@ pub fn every_device_msg() -> Vec<DeviceMsg> {
             decode_errors: 2,
             overflows: 0,
             out_of_order: 127,
+            stack_peak_bytes: 2048,
         }),
     ];
     for code in ErrorCode::ALL {
@@ -416,6 +417,7 @@ pub fn longest_device_msgs() -> Vec<DeviceMsg> {
             decode_errors: u32::MAX,
             overflows: u32::MAX,
             out_of_order: u32::MAX,
+            stack_peak_bytes: u32::MAX,
         }),
         DeviceMsg::Error {
             code: ErrorCode::Internal,

@@ -100,6 +100,17 @@ pub enum LinkError {
         /// and host frames the firmware reported damaged.
         damaged: u32,
     },
+    /// A step got no intact answer after every try.
+    NoStepAnswer {
+        /// The step's `seq` (the firmware's numbering).
+        seq: u32,
+        /// How many times it was sent.
+        tries: u32,
+        /// Frames that crossed the link meanwhile, both ways.
+        frames: u32,
+        /// Of those, the ones known damaged.
+        damaged: u32,
+    },
     /// The firmware speaks another protocol version (its own).
     Version(u32),
     /// A message could not be encoded.
@@ -125,6 +136,19 @@ impl fmt::Display for LinkError {
                     f,
                     "no acknowledgement of {what} after {tries} tr{s}; the link damaged at \
                      least {percent} % of the {frames} frames it carried"
+                )
+            }
+            LinkError::NoStepAnswer {
+                seq,
+                tries,
+                frames,
+                damaged,
+            } => {
+                let percent = 100 * u64::from(*damaged) / u64::from((*frames).max(1));
+                write!(
+                    f,
+                    "no answer to step {seq} after {tries} tries; the link damaged at least \
+                     {percent} % of the {frames} frames it carried"
                 )
             }
             LinkError::Version(v) => write!(
@@ -176,10 +200,21 @@ pub struct StepResult {
     pub delivered: bool,
     /// The firmware answered "not ready": it lost its set-up (it reset).
     pub not_ready: bool,
+    /// How many times the step was sent (1: no retransmission).
+    pub tries: u32,
 }
 
-/// Most attempts at one setup message before giving up.
-const SETUP_TRIES: u32 = 64;
+/// Most attempts at one setup message before giving up: enough for a
+/// 400-byte landmark batch at a bit flip in every hundredth byte (about
+/// 2 % of its tries get through both ways).
+const SETUP_TRIES: u32 = 2000;
+
+/// Most attempts at one step before the run gives up
+/// ([`LinkError::NoStepAnswer`]): enough for a bit flip in every hundredth
+/// byte, where a 320-byte step frame (40 detections) and its 100-byte
+/// answer both get through in 1.4 % of the tries (2000 tries all fail with
+/// a chance of 1e-12), and for a 5 s silence at 10 Hz (50 frames).
+pub const STEP_TRIES: u32 = 2000;
 
 /// The host's client of a firmware node.
 pub struct Client {
@@ -233,6 +268,12 @@ impl Client {
             s.frames_silenced = c.frames_silenced;
         }
         s
+    }
+
+    /// Nanoseconds the firmware's filter spent, where this process can
+    /// time it (the in-process node: [`Transport::filter_ns`]).
+    pub fn filter_ns(&self) -> Option<u64> {
+        self.transport.filter_ns()
     }
 
     /// Counts a reboot of the firmware the caller noticed and recovered
@@ -458,35 +499,69 @@ impl Client {
         self.setup(&HostMsg::Reset, SetupItem::Reset)
     }
 
-    /// One step: the input goes out (through the faults); the output, if it
-    /// comes back intact, is returned. A lost step is not sent again.
+    /// One step: the input goes out (through the faults) until its output
+    /// comes back intact, at most [`STEP_TRIES`] times. A repeat is safe:
+    /// the firmware recognises a step it already executed by its `seq` and
+    /// answers with that step's output again instead of stepping twice
+    /// (SPEC.md §8), so the filter's bits are those of a fault-free run.
+    /// Not retried: a firmware that answers "not ready" (it reset; the
+    /// caller sets it up again and the step is lost), or any other error
+    /// about the step. Every try failed: [`LinkError::NoStepAnswer`].
     pub fn step(&mut self, input: StepInput) -> Result<StepResult, LinkError> {
         let seq = input.seq;
-        let (answers, delivered) = self.exchange(&HostMsg::Step(input))?;
-        let not_ready = answers.iter().any(|a| {
-            matches!(
-                a,
-                Ok(DeviceMsg::Error {
-                    code: ErrorCode::NotReady,
-                    ..
-                })
-            )
-        });
-        let output = answers.into_iter().find_map(|a| match a {
-            Ok(DeviceMsg::StepOutput(o)) if o.seq == seq => Some(o),
-            _ => None,
-        });
-        if !delivered {
-            self.stats.steps_lost += 1;
+        let msg = HostMsg::Step(input);
+        let before = self.stats;
+        let mut delivered = false;
+        let mut damaged_out = 0;
+        for tries in 1..=STEP_TRIES {
+            let (answers, intact) = self.exchange(&msg)?;
+            delivered |= intact;
+            let mut refused = false;
+            let mut not_ready = false;
+            let mut output = None;
+            for a in answers {
+                match a {
+                    Ok(DeviceMsg::StepOutput(o)) if o.seq == seq => output = Some(o),
+                    Ok(DeviceMsg::Error {
+                        code: ErrorCode::NotReady,
+                        ..
+                    }) => not_ready = true,
+                    Ok(DeviceMsg::Error {
+                        code: ErrorCode::Crc | ErrorCode::Decode | ErrorCode::FrameTooLong,
+                        ..
+                    }) => damaged_out += 1,
+                    // The step itself was refused (stale, invalid): a
+                    // repeat draws the same answer.
+                    Ok(DeviceMsg::Error { .. }) if intact => refused = true,
+                    _ => {}
+                }
+            }
+            if output.is_some() || not_ready || refused || tries == STEP_TRIES {
+                if output.is_none() && !not_ready && !refused {
+                    let s = self.stats;
+                    return Err(LinkError::NoStepAnswer {
+                        seq,
+                        tries,
+                        frames: (s.frames_sent - before.frames_sent) + (s.answers - before.answers),
+                        damaged: (s.answers_rejected - before.answers_rejected) + damaged_out,
+                    });
+                }
+                if !delivered {
+                    self.stats.steps_lost += 1;
+                }
+                if output.is_none() {
+                    self.stats.outputs_lost += 1;
+                }
+                return Ok(StepResult {
+                    output,
+                    delivered,
+                    not_ready,
+                    tries,
+                });
+            }
+            self.stats.step_retries += 1;
         }
-        if output.is_none() {
-            self.stats.outputs_lost += 1;
-        }
-        Ok(StepResult {
-            output,
-            delivered,
-            not_ready,
-        })
+        unreachable!("the last try returns")
     }
 
     /// The particles after step `seq` (0: after reset), fault-free.

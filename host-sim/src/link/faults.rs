@@ -363,6 +363,10 @@ impl<T: Transport> FaultInjector<T> {
 }
 
 impl<T: Transport> Transport for FaultInjector<T> {
+    fn filter_ns(&self) -> Option<u64> {
+        self.inner.filter_ns()
+    }
+
     fn send(&mut self, bytes: &[u8]) -> io::Result<Sent> {
         let key = self.key(bytes);
         self.faulty = key.is_some() && self.faults.any();

@@ -36,7 +36,7 @@ pub mod serial;
 pub mod stats;
 pub mod transport;
 
-pub use client::{Client, DeviceHello, LinkError, SetupItem, StepResult};
+pub use client::{Client, DeviceHello, LinkError, SetupItem, StepResult, STEP_TRIES};
 pub use faults::{FaultCounts, FaultInjector, FaultLog, LinkFaults, LinkFaultsError};
 pub use serial::{SerialError, SerialOptions, SerialTransport};
 pub use stats::{FirmwareLinkStats, HostLinkStats, LinkReport};

@@ -19,10 +19,12 @@ pub struct HostLinkStats {
     pub answers_corrupted_in: u32,
     /// Answers the host could not decode (CRC, COBS or postcard errors).
     pub answers_rejected: u32,
-    /// Steps whose input never reached the firmware intact.
+    /// Steps whose input never reached the firmware intact, in any try.
     pub steps_lost: u32,
-    /// Steps whose output never reached the host intact.
+    /// Steps whose output never reached the host intact, in any try.
     pub outputs_lost: u32,
+    /// Steps sent again after a missing or damaged answer.
+    pub step_retries: u32,
     /// Setup messages sent again after a lost or refused answer.
     pub setup_retries: u32,
     /// Times the firmware was found reset mid-run and set up again.
@@ -61,6 +63,9 @@ pub struct FirmwareLinkStats {
     pub overflows: u32,
     /// Steps missing from the `seq` sequence (lost), plus stale ones.
     pub out_of_order: u32,
+    /// The firmware stack's high-water mark since boot, bytes (`None`
+    /// where the target does not measure it: the in-process node).
+    pub stack_peak_bytes: Option<u32>,
 }
 
 impl From<LinkStats> for FirmwareLinkStats {
@@ -71,6 +76,7 @@ impl From<LinkStats> for FirmwareLinkStats {
             decode_errors: s.decode_errors,
             overflows: s.overflows,
             out_of_order: s.out_of_order,
+            stack_peak_bytes: (s.stack_peak_bytes > 0).then_some(s.stack_peak_bytes),
         }
     }
 }

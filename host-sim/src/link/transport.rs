@@ -71,6 +71,22 @@ pub trait Transport {
     fn reboot_settle(&self) -> std::time::Duration {
         std::time::Duration::from_millis(200)
     }
+    /// Nanoseconds the far end's filter spent (predict, update, estimate),
+    /// where this process can time it: the in-process node (`None`
+    /// elsewhere: a board or QEMU measures its whole step, `step_cycles`).
+    fn filter_ns(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// Nanoseconds since the first call: the clock the in-process filter is
+/// timed with (a plain `fn`, as the core's `App::set_filter_clock` takes).
+pub(crate) fn host_clock_ns() -> u64 {
+    static EPOCH: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    EPOCH
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos() as u64
 }
 
 impl<T: Transport + ?Sized> Transport for Box<T> {
@@ -84,6 +100,10 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
 
     fn reboot_settle(&self) -> std::time::Duration {
         (**self).reboot_settle()
+    }
+
+    fn filter_ns(&self) -> Option<u64> {
+        (**self).filter_ns()
     }
 }
 
@@ -99,23 +119,33 @@ impl<T: Transport + ?Sized> Transport for &mut T {
     fn reboot_settle(&self) -> std::time::Duration {
         (**self).reboot_settle()
     }
+
+    fn filter_ns(&self) -> Option<u64> {
+        (**self).filter_ns()
+    }
 }
 
 /// The firmware's HIL node linked into this process: the `sil` target.
 /// Bytes sent are fed to the node at once; its answers wait in a queue.
+/// Its filter is timed by this process's clock ([`Transport::filter_ns`]).
 pub struct InProcess<const N: usize> {
     node: Box<HilNode<N, SIL_LANDMARKS, SIL_PLAN>>,
     outbox: VecDeque<u8>,
     scratch: Vec<u8>,
+    /// Filter time of the nodes a `Reboot` replaced, nanoseconds.
+    filter_ns_before: u64,
 }
 
 impl<const N: usize> InProcess<N> {
     /// A fresh node.
     pub fn new() -> Self {
+        let mut node = Box::new(HilNode::new());
+        node.app_mut().set_filter_clock(Some(host_clock_ns));
         InProcess {
-            node: Box::new(HilNode::new()),
+            node,
             outbox: VecDeque::new(),
             scratch: Vec::new(),
+            filter_ns_before: 0,
         }
     }
 
@@ -141,8 +171,10 @@ impl<const N: usize> Transport for InProcess<N> {
             let _ = self.node.receive(frame, &mut self.scratch);
             if self.node.reboot_requested() {
                 let boot = self.node.boot() + 1;
+                self.filter_ns_before += self.node.app().filter_time();
                 *self.node = HilNode::new();
                 self.node.set_boot(boot);
+                self.node.app_mut().set_filter_clock(Some(host_clock_ns));
             }
         }
         self.outbox.extend(&self.scratch);
@@ -151,6 +183,10 @@ impl<const N: usize> Transport for InProcess<N> {
 
     fn reboot_settle(&self) -> std::time::Duration {
         std::time::Duration::ZERO
+    }
+
+    fn filter_ns(&self) -> Option<u64> {
+        Some(self.filter_ns_before + self.node.app().filter_time())
     }
 
     fn recv_frame(&mut self) -> io::Result<Vec<u8>> {

@@ -25,21 +25,13 @@ pub(super) trait Firmware {
     fn particles(&mut self, seq: u32) -> Result<Option<ParticleSnapshot>, SimError>;
     fn report(&mut self) -> Option<LinkReport>;
     /// Nanoseconds spent in the filter alone, where this process can
-    /// time it (the core in-process: `direct`).
+    /// time it (the core in-process: `direct` and `sil`).
     fn filter_ns(&self) -> Option<u64> {
         None
     }
 }
 
-/// Nanoseconds since the first call: the clock `direct` times the filter
-/// with (a plain `fn`, as the core's `App::set_filter_clock` takes).
-fn host_clock_ns() -> u64 {
-    static EPOCH: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    EPOCH
-        .get_or_init(std::time::Instant::now)
-        .elapsed()
-        .as_nanos() as u64
-}
+use crate::link::transport::host_clock_ns;
 
 /// The core called directly.
 pub(super) struct Direct<const N: usize> {
@@ -72,6 +64,7 @@ impl<const N: usize> Firmware for Direct<N> {
             output: Some(output),
             delivered: true,
             not_ready: false,
+            tries: 1,
         })
     }
 
@@ -195,6 +188,10 @@ impl Firmware for Linked {
             s.step = seq;
             s
         }))
+    }
+
+    fn filter_ns(&self) -> Option<u64> {
+        self.client.filter_ns()
     }
 
     fn report(&mut self) -> Option<LinkReport> {

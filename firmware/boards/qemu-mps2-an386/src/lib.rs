@@ -3,7 +3,8 @@
 //! The board `qemu-system-arm -machine mps2-an386` emulates: UART0 is the
 //! link to the host (a Unix socket in tests, the terminal under
 //! `cargo run`), semihosting carries diagnostics and the exit status,
-//! SysTick under `-icount shift=0` counts instructions.
+//! SysTick under `-icount shift=0` counts instructions, and the stack is
+//! painted at boot so its high-water mark can be read ([`stack`]).
 //!
 //! Two binaries share this library:
 //!
@@ -19,6 +20,7 @@
 #![no_std]
 
 pub mod cycles;
+pub mod stack;
 pub mod uart;
 
 use cortex_m_rt::{exception, ExceptionFrame};

@@ -9,7 +9,8 @@
 //! node's `Hello` says which, so the host notices a reset; a `Reboot`
 //! message resets the machine (`SYSRESETREQ`). Each step is timed by the
 //! SysTick instruction count (`-icount shift=0`; QEMU's DWT cycle counter
-//! reads 0), reported as the step output's `step_cycles`.
+//! reads 0), reported as the step output's `step_cycles`. The stack is
+//! painted at boot; `Stats` reports its high-water mark.
 #![no_std]
 #![no_main]
 
@@ -17,7 +18,7 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use embedded_io::Read;
 use firmware::hil::HilNode;
-use qemu_mps2_an386::{cycles, fail, uart};
+use qemu_mps2_an386::{cycles, fail, stack, uart};
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
 /// it; the node says so in its `Hello`).
@@ -34,25 +35,27 @@ fn main() -> ! {
     let Some(mut uart) = uart::Uart0::take() else {
         fail("UART0 taken twice");
     };
-    // The node is large (the particle arrays): it lives in a static, not on
-    // the stack of `main`.
-    let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
-        fail("node taken twice");
-    };
+    let node = take_node();
+    // Building the node went deep (see `stack`): measure that, then paint
+    // again so the host sees what the running node takes.
+    let boot_peak = stack::peak_bytes();
+    stack::repaint();
     let Some(core) = cortex_m::Peripherals::take() else {
         fail("core peripherals taken twice");
     };
     // Runs (and counts) for the life of this boot.
     let _clock = cycles::Cycles::start(core.SYST);
     node.set_step_counter(cycles::instructions);
+    node.set_stack_probe(stack::peak_bytes);
     let boot = next_boot();
     node.set_boot(boot);
     hprintln!(
-        "hil node: {} particles, {} landmarks, {} plan entries, boot {}",
+        "hil node: {} particles, {} landmarks, {} plan entries, boot {}, {} B of stack to build the node",
         PARTICLES,
         LANDMARKS,
         PLAN,
-        boot
+        boot,
+        boot_peak
     );
     let mut buf = [0u8; 64];
     loop {
@@ -72,6 +75,18 @@ fn main() -> ! {
             // The acknowledgement is out (UART0 writes are synchronous).
             cortex_m::peripheral::SCB::sys_reset();
         }
+    }
+}
+
+/// The node, in a static: it is large (the particle arrays), too large
+/// for `main`'s frame. Not inlined, so that the by-value construction's
+/// temporary lives in this function's frame, gone once it returns, and not
+/// in `main`'s for the life of the program.
+#[inline(never)]
+fn take_node() -> &'static mut Node {
+    match cortex_m::singleton!(: Node = Node::new()) {
+        Some(node) => node,
+        None => fail("node taken twice"),
     }
 }
 
