@@ -10,6 +10,12 @@
 //! (turn a wheel by hand, hold a landmark in front of the camera: a bench
 //! check of the wiring while the host drives the filter).
 //!
+//! Each step is timed by the DWT cycle counter ([`tick::cycles`], 84 MHz):
+//! the node reports it as the step output's `step_cycles`, so a host run's
+//! summary states cycles per step and the share of the 84 MHz core at the
+//! configured rate. A `HostMsg::Reboot` is acknowledged, then the board
+//! resets itself ([`reboot`]: SCB system reset).
+//!
 //! The wheel-speed loop runs in TIM5's interrupt with stop targets (the
 //! encoders are read there). The watchdog is fed by every turn of the main
 //! loop (a HIL step is the host's to send, so an idle host is not a hang);
@@ -26,6 +32,17 @@ use robot_drivers::safety::Supervisor;
 use stm32f4xx_hal::prelude::*;
 
 type Node = HilNode<{ robot::PARTICLES }, { robot::LANDMARKS_CAP }, { robot::PLAN_CAP }>;
+
+/// Resets the board, as the host asked (`HostMsg::Reboot`, already
+/// acknowledged): motors stopped, the acknowledgement's last byte out of
+/// the shift register (`flush`), then an SCB system reset. The node comes
+/// back unconfigured.
+fn reboot(tx: &mut impl embedded_io::Write) -> ! {
+    wheels::stop();
+    let _ = tx.flush();
+    defmt::warn!("hil: reboot requested by the host");
+    cortex_m::peripheral::SCB::sys_reset()
+}
 
 /// Runs the node forever.
 pub fn run(board: Board) -> ! {
@@ -48,6 +65,7 @@ pub fn run(board: Board) -> ! {
     let Some(node) = cortex_m::singleton!(: Node = Node::new()) else {
         crate::halt(defmt::intern!("HIL node"), "taken twice")
     };
+    node.set_step_counter(tick::cycles);
     defmt::info!(
         "hil-link: node of {} particles, {} landmarks, {} plan entries on USART2 at {} baud",
         robot::PARTICLES,
@@ -73,6 +91,9 @@ pub fn run(board: Board) -> ! {
             // A chunk that completes a Step frame includes the whole filter
             // step (and the blocking transmission of the answer).
             slowest_us = slowest_us.max(tick::cycles().wrapping_sub(t0) / tick::CYCLES_PER_US);
+            if node.reboot_requested() {
+                reboot(&mut hil_tx);
+            }
         } else {
             tick::sleep_unless(|| !HIL_RX.is_empty());
         }
