@@ -63,8 +63,10 @@ pub struct Summary {
     /// Mean wall time of one firmware step on this host, microseconds.
     pub mean_step_us: f64,
     /// Mean wall time of the filter alone (predict, update, estimate) a
-    /// step, microseconds; `null` where this process cannot time it (the
-    /// `sil` and `qemu` targets).
+    /// step, microseconds: `direct` and `sil` (the in-process node);
+    /// `null` where the filter is not in this process (`qemu`, `serial`:
+    /// their `step_cycles` are the whole step, in the target's units, see
+    /// `target_cycles_per_step`).
     pub filter_us_per_step: Option<f64>,
     /// Mean of the target's own measure of a step (`step_cycles`: DWT
     /// cycles on a board, instructions in QEMU) over the answered steps

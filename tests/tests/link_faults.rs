@@ -80,6 +80,8 @@ fn survives_with_trace(spec: &str) -> (HostLinkStats, String) {
     // Re-localised by the end.
     let s = Summary::of_run(&out, &c, "sil");
     assert!(s.final_position_error_m < 0.5, "{spec}: {s:?}");
+    // The in-process node's filter is timed (issue 11; presence only).
+    assert!(s.filter_us_per_step.is_some_and(|us| us >= 0.0), "{spec}");
     // A retransmitted step is one line, with its tries.
     let tries: u32 = out.dataset.steps.iter().map(|s| s.tries - 1).sum();
     assert_eq!(tries, host.step_retries, "{spec}: {host:?}");
