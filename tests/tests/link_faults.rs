@@ -141,16 +141,16 @@ fn dropped_and_flipped_together() {
 fn a_retransmission_that_never_gets_through_is_a_clear_error() {
     let c = cfg(20);
     let faults = Some(LinkFaults::parse("drop=1").expect("a fault spec"));
-    let err = sim::run_with(
+    let Err(err) = sim::run_with(
         &c,
         &RunOptions {
             target: Target::Sil,
             faults,
         },
         &mut |_, _| {},
-    )
-    .err()
-    .expect("a link that drops everything fails the run");
+    ) else {
+        panic!("a link that drops everything fails the run");
+    };
     let msg = err.to_string();
     assert!(msg.contains("after 2000 tries"), "{msg}");
 }
