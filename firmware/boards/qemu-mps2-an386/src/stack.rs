@@ -45,7 +45,9 @@ pub fn repaint() {
         // there (one core, no interrupts enabled yet, and every frame live
         // now is above the stack pointer); word-aligned (`_stack_end` is,
         // the linker script asserts).
-        unsafe { bottom.add(i).write_volatile(STACK_PAINT_VALUE) };
+        unsafe {
+            bottom.add(i).write_volatile(STACK_PAINT_VALUE)
+        };
     }
 }
 
