@@ -49,8 +49,11 @@ fn faults_on_sil_are_counted_and_predicted_through() {
     let c = cfg(200, 5);
     let out = run(&c, Target::Sil, Some(FAULTS));
     let link = out.link.expect("link report");
+    // The host retransmits a step whose answer is missing or damaged:
+    // nothing is lost (tests/tests/link_faults.rs holds the trace to the
+    // fault-free one).
     assert!(
-        link.host.steps_lost > 0 && link.host.outputs_lost > 0,
+        link.host.steps_lost == 0 && link.host.outputs_lost == 0 && link.host.step_retries > 0,
         "{link:?}"
     );
     let fw = link.firmware.expect("firmware stats");
@@ -100,8 +103,11 @@ fn faulty_qemu_run_converges_reports_losses_and_replays_on_both_targets() {
     let s = Summary::of_run(&out, &c, "qemu");
     assert!(s.converged_step.is_some(), "{s:?}");
     let link = out.link.expect("link report");
+    // The host retransmits a step whose answer is missing or damaged:
+    // nothing is lost (tests/tests/link_faults.rs holds the trace to the
+    // fault-free one).
     assert!(
-        link.host.steps_lost > 0 && link.host.outputs_lost > 0,
+        link.host.steps_lost == 0 && link.host.outputs_lost == 0 && link.host.step_retries > 0,
         "{link:?}"
     );
     assert!(link.firmware.is_some_and(|f| f.crc_errors > 0), "{link:?}");
