@@ -46,6 +46,9 @@ fn serial_over_a_pty_writes_the_trace_sil_writes() {
         Some(faults),
     );
     let sil = run(&c, Target::Sil, Some(faults));
-    assert!(serial.link.is_some_and(|l| l.host.steps_lost > 0));
+    // Lost answers are retransmitted: nothing is lost, steps were resent.
+    assert!(serial
+        .link
+        .is_some_and(|l| l.host.steps_lost == 0 && l.host.step_retries > 0));
     assert_eq!(trace_csv(&sil.record), trace_csv(&serial.record));
 }
