@@ -309,8 +309,8 @@ fn a_set_up_that_cannot_get_through_names_the_link_not_the_map() {
     };
     assert_eq!(
         message,
-        "no acknowledgement of the configuration after 64 tries; the link damaged at least \
-         50 % of the 128 frames it carried"
+        "no acknowledgement of the configuration after 2000 tries; the link damaged at least \
+         50 % of the 4000 frames it carried"
     );
 }
 

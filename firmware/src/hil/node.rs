@@ -83,6 +83,10 @@ struct Node<const N: usize, const L: usize, const W: usize> {
     /// The target's stack high-water mark in bytes, if the board
     /// measures it (reported in `Stats`).
     stack_peak: Option<fn() -> u32>,
+    /// Whether a configuration may enable KLD sampling: a board whose
+    /// stack cannot hold its bin set refuses it (see
+    /// [`HilNode::refuse_kld`]).
+    kld_allowed: bool,
 }
 
 impl<const N: usize, const L: usize, const W: usize> Default for HilNode<N, L, W> {
@@ -123,6 +127,15 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     /// `stack_peak_bytes`. Without one it is 0.
     pub fn set_stack_probe(&mut self, peak_bytes: fn() -> u32) {
         self.node.stack_peak = Some(peak_bytes);
+    }
+
+    /// Makes the node refuse, with [`ErrorCode::Capacity`] (detail 0), any
+    /// configuration that enables KLD sampling: for a board whose stack
+    /// cannot hold the sampler's bin set (about 20 KB at its deepest; the
+    /// Cortex-M0 node), so a configuration from the wire can never run the
+    /// stack into `.bss`.
+    pub fn refuse_kld(&mut self) {
+        self.node.kld_allowed = false;
     }
 
     /// Whether the host asked for a reboot (`HostMsg::Reboot`, already
@@ -190,6 +203,7 @@ impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
             reboot: false,
             counter: None,
             stack_peak: None,
+            kld_allowed: true,
         }
     }
 
@@ -362,6 +376,9 @@ impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
         let f = &cfg.filter;
         if f.kld.enabled && (f.kld.min_particles as usize) > N {
             return self.error(ErrorCode::Capacity, N as u32, out);
+        }
+        if f.kld.enabled && !self.kld_allowed {
+            return self.error(ErrorCode::Capacity, 0, out);
         }
         match self.app.configure(cfg) {
             Ok(()) => self.ack(msg, out),

@@ -257,6 +257,27 @@ fn a_gap_of_lost_steps_is_predicted_through() {
 }
 
 #[test]
+fn a_board_that_refuses_kld_refuses_it_on_the_wire() {
+    let mut node = Node::new();
+    node.refuse_kld();
+    set_up(&mut node);
+    let mut kld = config(100);
+    kld.kld_enabled = 1;
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Configure(kld))[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::Capacity,
+            detail: 0
+        }]
+    ));
+    // Without KLD the same board takes the configuration.
+    assert!(matches!(
+        talk(&mut node, &HostMsg::Configure(config(100)))[..],
+        [DeviceMsg::Ack { .. }]
+    ));
+}
+
+#[test]
 fn bad_setup_is_refused_and_changes_nothing() {
     let mut node = Node::new();
     set_up(&mut node);

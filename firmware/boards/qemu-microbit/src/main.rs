@@ -7,7 +7,9 @@
 //! is timed by the SysTick instruction count (`-icount shift=0`), reported
 //! as the step output's `step_cycles`.
 //!
-//! 16 KB of RAM bound the capacities below; README.md has the arithmetic.
+//! 32 KB of RAM (the nRF51822 QFAC; the float step needs more stack than
+//! the micro:bit's 16 KB hold) bound the capacities below; README.md has
+//! the arithmetic.
 #![no_std]
 #![no_main]
 
@@ -18,7 +20,7 @@ use firmware::hil::HilNode;
 use qemu_microbit::{cycles, fail, uart};
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
-/// it; the node says so in its `Hello`). README.md: what 16 KB hold.
+/// it; the node says so in its `Hello`). README.md: what 32 KB hold.
 pub const PARTICLES: usize = 512;
 /// Landmark capacity (the host's default map has 40).
 pub const LANDMARKS: usize = 48;
@@ -33,13 +35,15 @@ fn main() -> ! {
         fail("UART taken twice");
     };
     // The node is most of RAM: a static, built in place (not on the stack
-    // and copied, which 16 KB could not hold twice).
+    // and copied, which the RAM could not hold twice).
     let node = node();
     let Some(core) = cortex_m::Peripherals::take() else {
         fail("core peripherals taken twice");
     };
     let _clock = cycles::Cycles::start(core.SYST, cycles::MICROBIT_CLOCK_HZ);
     node.set_step_counter(cycles::instructions);
+    // KLD sampling's bin set would run this stack into `.bss`.
+    node.refuse_kld();
     hprintln!(
         "hil node (cortex-m0): {} particles, {} landmarks, {} plan entries, {} bytes",
         PARTICLES,
