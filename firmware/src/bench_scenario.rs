@@ -361,3 +361,130 @@ pub fn measure<const N: usize, C: FnMut() -> u64>(
     }
     t
 }
+
+/// A case of a board's bench: `(particles, detections, measured steps,
+/// sensing)`.
+pub type Case = (usize, usize, u32, Sensing);
+
+/// Calls per primitive [`report`] times.
+pub const PRIM_CALLS: u32 = 1000;
+
+/// What [`report`] can fail on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReportError {
+    /// The scenario's filter refused its set-up (a case over the capacity).
+    Setup(FilterError),
+    /// The output refused a line.
+    Write,
+}
+
+impl From<core::fmt::Error> for ReportError {
+    fn from(_: core::fmt::Error) -> Self {
+        ReportError::Write
+    }
+}
+
+/// The body of every board's `bench` binary, after its `bench:` and
+/// `sizes:` lines: the cost of the clock (`clock:`), of the math the filter
+/// is made of (`prim:`), then each case (`measure:` before its measured
+/// steps, `case:` with its [`Totals`]), one line each, written to `out`.
+/// `now` is the board's clock (SysTick ticks); `host-sim`'s bench reader
+/// parses these lines, so their format is the boards' contract with it.
+pub fn report<const N: usize, W: core::fmt::Write>(
+    pf: &mut ParticleFilter<N>,
+    cases: &[Case],
+    now: impl Fn() -> u64,
+    out: &mut W,
+) -> Result<(), ReportError> {
+    // The cost of the clock itself: one interval is two reads.
+    let mut ticks = 0u64;
+    for _ in 0..1000 {
+        let t0 = now();
+        let t1 = now();
+        ticks += t1 - t0;
+    }
+    writeln!(out, "clock: intervals=1000 ticks={}", ticks)?;
+    primitives(&now, out)?;
+    for &(n, d, steps, sensing) in cases {
+        let (mut world, map, mut rng) =
+            setup_with(pf, n, d, sensing).map_err(ReportError::Setup)?;
+        // Marks the start of the measured steps (for instruction traces of
+        // QEMU, `-d exec`: docs/BENCHMARKS.md).
+        writeln!(out, "measure: particles={} detections={}", n, d)?;
+        let t = measure(pf, &mut world, &map, &mut rng, steps, &now);
+        write!(out, "case: particles={} detections={} ", n, d)?;
+        // Known-id cases print what they always printed.
+        if sensing.class_only {
+            write!(
+                out,
+                "correspondence=class class_confusion_pct={} ",
+                (sensing.class_confusion * 100.0 + 0.5) as u32
+            )?;
+        }
+        writeln!(
+            out,
+            "warmup={} steps={} predict={} update={} estimate={} resampled={} staged={} reinitialised={} position_error_mm={}",
+            WARMUP_STEPS,
+            t.steps,
+            t.predict,
+            t.update,
+            t.estimate,
+            t.resampled,
+            t.staged,
+            t.reinitialised,
+            t.position_error_mm
+        )?;
+    }
+    Ok(())
+}
+
+/// Ticks for [`PRIM_CALLS`] calls of `f` on varying inputs, and for the
+/// same loop with `f` replaced by a pass-through (the loop's own cost).
+fn time_calls(now: &impl Fn() -> u64, mut f: impl FnMut(f32, f32) -> f32) -> (u64, u64) {
+    use core::hint::black_box;
+    let input = |i: u32| {
+        let t = i as f32 * (1.0 / PRIM_CALLS as f32);
+        (black_box(8.0 * t - 4.0), black_box(3.0 - 5.0 * t))
+    };
+    let t0 = now();
+    for i in 0..PRIM_CALLS {
+        let (a, b) = input(i);
+        black_box(f(a, b));
+    }
+    let t1 = now();
+    for i in 0..PRIM_CALLS {
+        let (a, b) = input(i);
+        black_box(a + b);
+    }
+    let t2 = now();
+    (t1 - t0, t2 - t1)
+}
+
+/// Instruction costs of the math the filter is made of, a `prim:` line
+/// each.
+fn primitives<W: core::fmt::Write>(now: &impl Fn() -> u64, out: &mut W) -> Result<(), ReportError> {
+    let mut rng = filter_rng();
+    let mut line = |name: &str, (ticks, empty): (u64, u64)| {
+        writeln!(
+            out,
+            "prim: name={} calls={} ticks={} empty_ticks={}",
+            name, PRIM_CALLS, ticks, empty
+        )
+    };
+    line("atan2", time_calls(now, math::atan2))?;
+    line("sin", time_calls(now, |a, _| math::sin(a)))?;
+    line("cos", time_calls(now, |a, _| math::cos(a)))?;
+    line("exp", time_calls(now, |a, _| math::exp(a)))?;
+    line("ln", time_calls(now, |a, b| math::ln(a * a + b)))?;
+    line("sqrt", time_calls(now, |a, b| math::sqrt(a * a + b)))?;
+    line("wrap_angle", time_calls(now, |a, b| wrap(a * b)))?;
+    line(
+        "normal",
+        time_calls(now, |a, _| a + sampling::normal(&mut rng)),
+    )?;
+    line(
+        "uniform",
+        time_calls(now, |a, _| a + sampling::uniform(&mut rng)),
+    )?;
+    Ok(())
+}
