@@ -29,19 +29,17 @@ fn target(scenario: &str) -> f64 {
 }
 
 /// What the filter reaches today where it misses the target, less nothing:
-/// confusion-10 (colours only, 10 % wrong) pools 1.60 on these seeds (1.41
-/// in heading): the wrong colours that land near a landmark of the colour
-/// reported still pull the estimate. obs-one (one landmark a step) pools
-/// 2.12 with the motion noise's heading floor at the encoder model's 0.73
-/// mrad (under 1.5 when this test was written, at 0.70 mrad): a few of its twelve runs take
-/// long to find the right pose (over seeds 1001–1200 it pools 1.80,
-/// docs/ACCURACY.md). The limit is today's number plus the margin, a
-/// regression floor; [`targets_of_issue_15`] holds the target and fails
-/// there.
+/// confusion-10 (colours only, 10 % wrong) pools 1.48 on these seeds (1.32
+/// in heading; 1.32 over seeds 1001–1200): the colour-only path loses
+/// accuracy even where every colour is right (docs/ACCURACY.md, issue 15
+/// phase 2). obs-one (one landmark a step) pools 1.85: a few of its twelve
+/// runs take long to find the right pose (over seeds 1001–1200 it pools
+/// 1.43). The limit is today's number plus the margin, a regression floor;
+/// [`targets_of_issue_15`] holds the target and fails there.
 fn floor(scenario: &str) -> Option<f64> {
     match scenario {
-        "confusion-10" => Some(1.6),
-        "obs-one" => Some(2.12),
+        "confusion-10" => Some(1.48),
+        "obs-one" => Some(1.86),
         _ => None,
     }
 }
@@ -92,7 +90,7 @@ fn every_scenario_is_within_its_target_of_the_bound() {
 /// Issue 15's targets plus the margin, confusion-10 included: fails there
 /// today (`cargo test -p tests --test accuracy_bound -- --ignored`).
 #[test]
-#[ignore = "confusion-10 misses its target: 1.60 on these seeds, want 1.3 + margin"]
+#[ignore = "obs-one and confusion-10 miss their targets: 1.85 and 1.48 on these seeds, want 1.3 + margin"]
 fn targets_of_issue_15() {
     check(false);
 }
