@@ -211,19 +211,24 @@ fn match_weight(g: f32, others: f32) -> f32 {
     }
 }
 
+/// `v vᵀ`, upper triangle row by row (a [`Sym`]).
+fn outer(v: [f32; 3]) -> Sym {
+    [
+        v[0] * v[0],
+        v[0] * v[1],
+        v[0] * v[2],
+        v[1] * v[1],
+        v[1] * v[2],
+        v[2] * v[2],
+    ]
+}
+
 /// The covariance about the cloud's mean when the track (`prior`) and the
 /// cloud disagree by `d` (track − cloud): with either equally likely to be
 /// right, the second moment about the cloud's mean is
 /// `½ Pc + ½ (Pt + d dᵀ)`.
 fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
-    let dd = [
-        d[0] * d[0],
-        d[0] * d[1],
-        d[0] * d[2],
-        d[1] * d[1],
-        d[1] * d[2],
-        d[2] * d[2],
-    ];
+    let dd = outer(d);
     let mut out = [0.0f32; 6];
     for (((o, c), t), dd) in out.iter_mut().zip(cloud).zip(track).zip(&dd) {
         *o = 0.5 * (*c + (*t + *dd));
@@ -471,14 +476,7 @@ impl<const N: usize> ParticleFilter<N> {
                 }
                 let h = [dy / r2, -dx / r2, -1.0];
                 let e = wrap(z - bearing(x, lx, ly));
-                let hh = [
-                    h[0] * h[0],
-                    h[0] * h[1],
-                    h[0] * h[2],
-                    h[1] * h[1],
-                    h[1] * h[2],
-                    h[2] * h[2],
-                ];
+                let hh = outer(h);
                 let wv = w * inv_var;
                 for (v, hh) in info.iter_mut().zip(&hh) {
                     *v += *hh * wv;
