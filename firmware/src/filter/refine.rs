@@ -189,6 +189,15 @@ fn nees(a: &Sym, v: [f32; 3]) -> f32 {
     }
 }
 
+/// The bearing of `(lx, ly)` from `x`, relative to its heading (unwrapped).
+fn bearing_from(x: Pose, lx: f32, ly: f32) -> f32 {
+    math::atan2(ly - x.y, lx - x.x) - x.theta
+}
+
+/// The refinement's matched detections: landmark position, bearing and the
+/// probability that the match is right; three per detection at most.
+type Targets = heapless::Vec<(f32, f32, f32, f32), { 3 * crate::hal::MAX_DETECTIONS }>;
+
 /// `x − m` with the heading wrapped.
 fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
@@ -377,6 +386,137 @@ impl<const N: usize> ParticleFilter<N> {
         self.cached = None;
     }
 
+    /// Matches the detections at `at` into `targets` (landmark position,
+    /// bearing, weight) and returns how many fall within the gate: a
+    /// detection with an id to its landmark, with the probability that it
+    /// is not an outlier; one with a colour to the landmark of its colour
+    /// nearest in bearing, and the runner-up, each with the probability that
+    /// it is the match (see [`match_weight`]). Two detections of a colour
+    /// cannot both be one landmark (each landmark in view gives one
+    /// detection): where two share their nearest, the one farther from it
+    /// takes its runner-up. A colour-only detection with a confusion rate
+    /// is also matched to the nearest landmark of another colour that no
+    /// detection of that colour claims, with the probability that the
+    /// colour was confused (`½ c / (1 − c)` against a right colour's 1).
+    fn match_targets<const L: usize>(
+        &self,
+        at: Pose,
+        assoc: &[Assoc],
+        map: &Map<L>,
+        gate: f32,
+        targets: &mut Targets,
+    ) -> usize {
+        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
+        let floor = self.config.outlier_floor();
+        // The density of an outlier relative to the inlier peak, and the
+        // prior odds of a confused colour against a right one.
+        let rho = if floor > f32::NEG_INFINITY {
+            kernel::exp_neg(floor)
+        } else {
+            0.0
+        };
+        let c = self.config.class_confusion;
+        let confused = if c > 0.0 { 0.5 * c / (1.0 - c) } else { 0.0 };
+        targets.clear();
+        // Every landmark's bearing from `at`, once, if a detection is to be
+        // matched by its colour; and each such detection's three nearest
+        // of its colour (squared innovation, landmark index).
+        let mut from = [0.0f32; L];
+        let mut near: [[Option<(f32, u16)>; 3]; crate::hal::MAX_DETECTIONS] =
+            [[None; 3]; crate::hal::MAX_DETECTIONS];
+        let class_only = assoc.iter().any(|a| matches!(a.target, Target::Class(_)));
+        if class_only {
+            for (b, l) in from.iter_mut().zip(map.iter()) {
+                *b = bearing_from(at, l.x, l.y);
+            }
+            for (a, n) in assoc.iter().zip(near.iter_mut()) {
+                let Target::Class(class) = a.target else {
+                    continue;
+                };
+                for (j, (l, b)) in map.iter().zip(&from).enumerate() {
+                    if l.class != class {
+                        continue;
+                    }
+                    let e = wrap(a.bearing - b);
+                    let e2 = e * e;
+                    if let Some(k) = n.iter().position(|c| c.is_none_or(|c| e2 < c.0)) {
+                        n.copy_within(k..2, k + 1);
+                        // A map holds at most u16::MAX + 1 landmarks (ids are u16).
+                        n[k] = Some((e2, j as u16));
+                    }
+                }
+            }
+            // One landmark, one detection: the detection farther from a
+            // shared nearest moves down to its runner-up.
+            let d = assoc.len().min(crate::hal::MAX_DETECTIONS);
+            for i in 0..d {
+                for k in 0..d {
+                    if let (Some(bi), Some(bk)) = (near[i][0], near[k][0]) {
+                        if i != k && bi.1 == bk.1 && (bi.0 > bk.0 || (bi.0 == bk.0 && i > k)) {
+                            near[i] = [near[i][1], near[i][2], None];
+                        }
+                    }
+                }
+            }
+        }
+        let mut claimed = [false; L];
+        for n in &near[..assoc.len().min(crate::hal::MAX_DETECTIONS)] {
+            if let Some((_, j)) = n[0] {
+                claimed[usize::from(j)] = true;
+            }
+        }
+        let lms = map.landmarks();
+        let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
+        let in_gate = |t: Option<(f32, u16)>| t.filter(|t| t.0 <= gate);
+        let mut agreeing = 0usize;
+        for (a, n) in assoc.iter().zip(&near) {
+            match a.target {
+                Target::Known { x, y } => {
+                    let e = wrap(a.bearing - bearing_from(at, x, y));
+                    if e * e <= gate {
+                        let g1 = kernel::exp_neg(-e * e * (0.5 / var));
+                        // Cannot overflow: three targets per detection at most.
+                        let _ = targets.push((x, y, a.bearing, match_weight(g1, rho)));
+                        agreeing += 1;
+                    }
+                }
+                Target::Class(class) => {
+                    let (first, second) = (in_gate(n[0]), in_gate(n[1]));
+                    // The nearest unclaimed landmark of another colour.
+                    let mut other: Option<(f32, u16)> = None;
+                    if confused > 0.0 {
+                        for (j, (l, b)) in lms.iter().zip(&from).enumerate() {
+                            if l.class == class || claimed[j] {
+                                continue;
+                            }
+                            let e = wrap(a.bearing - b);
+                            let e2 = e * e;
+                            if e2 <= gate && other.is_none_or(|o| e2 < o.0) {
+                                other = Some((e2, j as u16));
+                            }
+                        }
+                    }
+                    if first.is_none() && other.is_none() {
+                        continue;
+                    }
+                    let (g1, g2, go) = (g(first), g(second), confused * g(other));
+                    for (t, gt, rest) in [
+                        (first, g1, g2 + go),
+                        (second, g2, g1 + go),
+                        (other, go, g1 + g2),
+                    ] {
+                        if let Some(l) = t.and_then(|(_, j)| lms.get(usize::from(j))) {
+                            let _ =
+                                targets.push((l.x, l.y, a.bearing, match_weight(gt, rest + rho)));
+                        }
+                    }
+                    agreeing += 1;
+                }
+            }
+        }
+        agreeing
+    }
+
     /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
     /// if fewer than half of the detections agree with the prior or the
     /// information is degenerate.
@@ -394,79 +534,23 @@ impl<const N: usize> ParticleFilter<N> {
             GATE_SIGMAS_SQ
         } * var;
         let m = prior.pose;
-        let bearing = |x: Pose, lx: f32, ly: f32| math::atan2(ly - x.y, lx - x.x) - x.theta;
-        // Every landmark's bearing from the prior mean, once, if a
-        // detection is to be matched by its class.
-        let mut from_m = [0.0f32; L];
-        if assoc.iter().any(|a| matches!(a.target, Target::Class(_))) {
-            for (b, l) in from_m.iter_mut().zip(map.iter()) {
-                *b = bearing(m, l.x, l.y);
-            }
-        }
-        // The density of a detection that is not its match's (an outlier,
-        // and for a class-only one also a confused colour), relative to the
-        // inlier peak: what a match is weighed against (see `match_weight`).
-        let rho_known = if floor > f32::NEG_INFINITY {
-            kernel::exp_neg(floor)
-        } else {
-            0.0
-        };
-        let rho_class = rho_known + self.config.wrong_class_density();
-        // Match once, at the prior mean; keep the detections within the gate
-        // with the probability that the match is right.
-        let mut targets: heapless::Vec<(f32, f32, f32, f32), { 2 * crate::hal::MAX_DETECTIONS }> =
-            heapless::Vec::new();
-        let mut agreeing = 0usize;
-        for a in assoc {
-            // The squared innovation and the landmark it is to.
-            // The match and, for a colour, the runner-up of its colour:
-            // (squared innovation, landmark) each.
-            let (first, second, rho) = match a.target {
-                Target::Known { x, y } => {
-                    let e = wrap(a.bearing - bearing(m, x, y));
-                    (Some((e * e, x, y)), None, rho_known)
-                }
-                Target::Class(class) => {
-                    // The two same-class landmarks nearest in bearing.
-                    let mut best: Option<(f32, f32, f32)> = None;
-                    let mut next: Option<(f32, f32, f32)> = None;
-                    for (l, b) in map.iter().zip(&from_m) {
-                        if l.class != class {
-                            continue;
-                        }
-                        let e = wrap(a.bearing - b);
-                        let e2 = e * e;
-                        if best.is_none_or(|b| e2 < b.0) {
-                            next = best;
-                            best = Some((e2, l.x, l.y));
-                        } else if next.is_none_or(|n| e2 < n.0) {
-                            next = Some((e2, l.x, l.y));
-                        }
-                    }
-                    (best, next, rho_class)
-                }
-            };
-            let in_gate = |t: Option<(f32, f32, f32)>| t.filter(|t| t.0 <= gate);
-            if let Some((e2, lx, ly)) = in_gate(first) {
-                let g1 = kernel::exp_neg(-e2 * (0.5 / var));
-                let g2 = in_gate(second).map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
-                // Cannot overflow: two targets per detection at most.
-                let _ = targets.push((lx, ly, a.bearing, match_weight(g1, g2 + rho)));
-                if let Some((_, lx2, ly2)) = in_gate(second) {
-                    let _ = targets.push((lx2, ly2, a.bearing, match_weight(g2, g1 + rho)));
-                }
-                agreeing += 1;
-            }
-        }
+        let mut targets: Targets = heapless::Vec::new();
+        let agreeing = self.match_targets(m, assoc, map, gate, &mut targets);
         if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * agreeing < assoc.len() {
             return None;
         }
+        // Colour-only matches depend on the pose: made again at each
+        // iterate (the E-step of each Gauss–Newton step). Ids do not.
+        let rematch = assoc.iter().any(|a| matches!(a.target, Target::Class(_)));
         let info0 = inverse(&prior.cov)?;
         let inv_var = 1.0 / var;
         let mut x = m;
         let mut cov = prior.cov;
         for _ in 0..ITERATIONS {
             let mut info = info0;
+            if rematch && x != m {
+                self.match_targets(x, assoc, map, gate, &mut targets);
+            }
             let mut g = mul_vec(&info0, diff(m, x));
             for &(lx, ly, z, w) in &targets {
                 let (dx, dy) = (lx - x.x, ly - x.y);
@@ -475,7 +559,7 @@ impl<const N: usize> ParticleFilter<N> {
                     continue;
                 }
                 let h = [dy / r2, -dx / r2, -1.0];
-                let e = wrap(z - bearing(x, lx, ly));
+                let e = wrap(z - bearing_from(x, lx, ly));
                 let hh = outer(h);
                 let wv = w * inv_var;
                 for (v, hh) in info.iter_mut().zip(&hh) {
