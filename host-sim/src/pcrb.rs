@@ -47,6 +47,18 @@
 //! drawn uniformly, independently of the pose, so the expected information
 //! is the mean `I = (1/m) Σ HᵀH/σ²`.
 //!
+//! Along a run ([`of_run`]) with `obs one` and ids, the bound takes the
+//! landmark each step's detection actually came from instead
+//! ([`PcrbModel::bound_measured`]): which landmark is reported is drawn
+//! independently of the pose and the noise, and the estimator sees it (the
+//! id), so the bound given the draws is a bound too, and a tighter one.
+//! The mean information holds only in expectation: `(E J)⁻¹ ≤ E[J⁻¹]`
+//! (the inverse is convex), and with one bearing a step the information
+//! varies a hundredfold between a landmark a metre away and one across the
+//! map, so the mean-information bound sat far under any estimator (obs-one
+//! seed 1002: 0.03 m where the draws allow about 0.1 m; docs/ACCURACY.md,
+//! "Issue 15, phase 3").
+//!
 //! Class confusion, class-only correspondence and spurious detections make
 //! the real problem harder (the filter has to find out which landmark a
 //! detection belongs to, or whether it belongs to any). The bound here
@@ -134,7 +146,7 @@
 //! assert!((bound[99].position_m() / expect - 1.0).abs() < 1e-3);
 //! ```
 
-use crate::config::{Obs, SimConfig};
+use crate::config::{Correspondence, Obs, SimConfig};
 use crate::record::RunRecord;
 use firmware::geometry::{bearing, in_view, wrap};
 use firmware::hal::MAX_DETECTIONS;
@@ -254,6 +266,37 @@ impl PcrbModel {
         info
     }
 
+    /// The information `Σ Hᵀ R⁻¹ H` of bearings to the landmarks `measured`
+    /// (ids into `landmarks`) from `pose`: the steps' actual detections.
+    pub fn measured_information(
+        &self,
+        pose: [f64; 3],
+        landmarks: &[Landmark],
+        measured: &[u16],
+    ) -> Mat3 {
+        let [x, y, _] = pose;
+        let sigma = self.bearing_sigma_rad.max(MIN_BEARING_SIGMA_RAD);
+        let w = 1.0 / (sigma * sigma);
+        let mut info = [[0.0; 3]; 3];
+        for l in measured
+            .iter()
+            .filter_map(|id| landmarks.iter().find(|l| l.id == *id))
+        {
+            let (dx, dy) = (f64::from(l.x) - x, f64::from(l.y) - y);
+            let r2 = dx * dx + dy * dy;
+            if r2 <= 0.0 {
+                continue;
+            }
+            let h = [dy / r2, -dx / r2, -1.0];
+            for (i, row) in info.iter_mut().enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v += w * h[i] * h[j];
+                }
+            }
+        }
+        info
+    }
+
     /// The Jacobian `F` of the motion from `from` to `to` with respect to the
     /// pose and the process noise covariance `Q` of the pose increment (see
     /// the module docs).
@@ -309,6 +352,29 @@ impl PcrbModel {
     /// into `truth` where the robot was kidnapped: the recursion restarts
     /// from the prior there.
     pub fn bound(&self, landmarks: &[Landmark], truth: &[Pose], resets: &[usize]) -> Vec<Bound> {
+        self.bound_with(landmarks, truth, resets, None)
+    }
+
+    /// [`Self::bound`] with each step's information from the landmarks its
+    /// detections came from (`measured[k]`, ids, one list per pose), not
+    /// the expectation over the sensor's draws (see the module docs).
+    pub fn bound_measured(
+        &self,
+        landmarks: &[Landmark],
+        truth: &[Pose],
+        resets: &[usize],
+        measured: &[Vec<u16>],
+    ) -> Vec<Bound> {
+        self.bound_with(landmarks, truth, resets, Some(measured))
+    }
+
+    fn bound_with(
+        &self,
+        landmarks: &[Landmark],
+        truth: &[Pose],
+        resets: &[usize],
+        measured: Option<&[Vec<u16>]>,
+    ) -> Vec<Bound> {
         let j0 = self.prior_information();
         let mut out = Vec::with_capacity(truth.len());
         let mut prev: Option<([f64; 3], Mat3)> = None;
@@ -321,7 +387,11 @@ impl PcrbModel {
                 }
                 _ => j0,
             };
-            let cov = inverse(&add(&predicted, &self.bearing_information(x, landmarks)));
+            let info = match measured {
+                Some(m) => self.measured_information(x, landmarks, m.get(k).map_or(&[], |v| v)),
+                None => self.bearing_information(x, landmarks),
+            };
+            let cov = inverse(&add(&predicted, &info));
             out.push(Bound { cov });
             prev = Some((x, cov));
         }
@@ -339,7 +409,24 @@ pub fn of_run(rec: &RunRecord, cfg: &SimConfig) -> Vec<Bound> {
         .position(|s| Some(s.step) == cfg.kidnap_at)
         .into_iter()
         .collect();
-    PcrbModel::of(cfg).bound(&rec.landmarks, &truth, &resets)
+    let model = PcrbModel::of(cfg);
+    if cfg.obs == Obs::One && cfg.correspondence == Correspondence::Known {
+        // The landmark each step's genuine detection came from (see the
+        // module docs).
+        let measured: Vec<Vec<u16>> = rec
+            .steps
+            .iter()
+            .map(|s| {
+                s.detections
+                    .iter()
+                    .filter(|d| d.true_bearing_rad.is_finite())
+                    .filter_map(|d| d.landmark_id)
+                    .collect()
+            })
+            .collect();
+        return model.bound_measured(&rec.landmarks, &truth, &resets, &measured);
+    }
+    model.bound(&rec.landmarks, &truth, &resets)
 }
 
 /// The first step the [`Against`] comparison counts: a fixed step, the
