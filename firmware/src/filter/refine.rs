@@ -18,16 +18,22 @@
 //!   (the iterated extended Kalman update), whose Hessian inverse is the
 //!   posterior covariance reported (the Laplace approximation).
 //!
-//! Each detection is matched once per update at the prior mean: to its
-//! landmark if it carries an id, else to the same-class landmark nearest in
-//! bearing. A detection whose innovation there is beyond the point where the
-//! outlier density overtakes the Gaussian (at most 4σ) is left out, so an
-//! outlier, a confused class or a wrong match cannot pull the estimate. One
-//! inside the gate enters with the probability that its match is right
-//! against the outlier density, for a colour-only detection also against
-//! a confused colour and the runner-up landmark of its colour (which enters
-//! too, with its own probability): a wrong or ambiguous match does not
-//! count as a certain one, in the estimate or in its covariance.
+//! A detection with an id is matched to its landmark, once per update at
+//! the prior mean. One with a colour only is matched to the same-colour
+//! landmark nearest in bearing, again at every Gauss–Newton iterate (the
+//! match depends on the pose, and the prior mean is the least accurate
+//! pose of the update), and two detections of a colour never share a
+//! landmark (each landmark in view gives one detection; the one farther
+//! from a shared nearest takes its runner-up). A detection whose
+//! innovation is beyond the point where the outlier density overtakes the
+//! Gaussian (at most 4σ) is left out, so an outlier, a confused class or a
+//! wrong match cannot pull the estimate. One inside the gate enters with
+//! the probability that its match is right against the outlier density,
+//! for a colour-only detection also against the runner-up landmark of its
+//! colour and, with a confusion rate, the nearest landmark of another
+//! colour that no detection of its own colour claims (each of which enters
+//! too, with its own probability): a wrong, confused or ambiguous match
+//! does not count as a certain one, in the estimate or in its covariance.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
@@ -46,7 +52,9 @@
 //! about the cloud's mean, `d` the difference): a cloud short of distinct
 //! samples can be far tighter than its error, and the track would
 //! otherwise inherit that. Its cost is
-//! O(detections × landmarks) per update, independent of the particle count.
+//! O(detections × landmarks) per update (colour-only: per iterate, plus
+//! O(detections²) to keep one landmark per detection), independent of the
+//! particle count.
 //!
 //! # Examples
 //!
@@ -620,6 +628,49 @@ mod tests {
         let rho = kernel::exp_neg(-2.0);
         assert!(match_weight(kernel::exp_neg(0.0), rho) > 0.85);
         assert!(match_weight(kernel::exp_neg(-6.0), rho) < 0.05);
+    }
+
+    #[test]
+    fn colour_only_matches_keep_one_landmark_per_detection() {
+        use crate::filter::FilterConfig;
+        use crate::map::{Bounds, Class, Landmark};
+        let mut map: Map<4> = Map::new(Bounds::square(40.0)).unwrap();
+        // Two red landmarks 0.05 rad apart as seen from the origin, a blue
+        // one at 0.3 rad.
+        map.push(Landmark::new(0, 10.0, 0.0, Class::Red)).unwrap();
+        map.push(Landmark::new(1, 10.0, 0.5, Class::Red)).unwrap();
+        map.push(Landmark::new(2, 10.0, 3.093, Class::Blue))
+            .unwrap();
+        let red = |b: f32| Assoc {
+            bearing: b,
+            target: Target::Class(Class::Red),
+        };
+        let pf: ParticleFilter<4> = ParticleFilter::new(FilterConfig::default());
+        let gate = GATE_SIGMAS_SQ * pf.config.bearing_sigma_rad * pf.config.bearing_sigma_rad;
+        let mut t: Targets = heapless::Vec::new();
+        // Both detections are nearest the second landmark: the one farther
+        // from it takes the first.
+        let n = pf.match_targets(Pose::ORIGIN, &[red(0.028), red(0.035)], &map, gate, &mut t);
+        assert_eq!(n, 2);
+        assert_eq!((t[0].0, t[0].1), (10.0, 0.0));
+        assert_eq!((t[1].0, t[1].1), (10.0, 0.5));
+        // A red detection where only a blue landmark is: nothing to match
+        // without confusion, the blue one, almost surely, with it.
+        assert_eq!(
+            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t),
+            0
+        );
+        let confused = FilterConfig {
+            class_confusion: 0.1,
+            ..FilterConfig::default()
+        };
+        let pf: ParticleFilter<4> = ParticleFilter::new(confused);
+        assert_eq!(
+            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t),
+            1
+        );
+        assert_eq!(t.len(), 1);
+        assert!((t[0].1 - 3.093).abs() < 1e-6 && t[0].3 > 0.9, "{:?}", t[0]);
     }
 
     #[test]
