@@ -444,3 +444,34 @@ fn the_filters_default_motion_noise_is_at_least_the_worlds() {
         q[0][0].sqrt()
     );
 }
+
+#[test]
+fn the_measured_draws_bound_is_the_all_round_one_when_every_landmark_is_drawn() {
+    // Every landmark "drawn" every step: the measured bound is `obs all`'s.
+    let lms = ring(12, 15.0);
+    let path = vec![Pose::ORIGIN; 20];
+    let all: Vec<Vec<u16>> = vec![(0..12).collect(); 20];
+    let a = model().bound_measured(&lms, &path, &[], &all);
+    let b = model().bound(&lms, &path, &[]);
+    for (a, b) in a.iter().zip(&b) {
+        assert!(close(a.position_m(), b.position_m(), 1e-9));
+        assert!(close(a.heading_rad(), b.heading_rad(), 1e-9));
+    }
+    // One landmark a step, a near one among far ones: standing still (no
+    // process noise) the information adds up, so once each landmark was
+    // drawn once the two bounds agree; before the near one is drawn, the
+    // bound given the draws is the higher (the mean spreads the near one's
+    // information over every step).
+    let mut lms = ring(10, 30.0);
+    lms.push(Landmark::new(10, 1.0, 0.0, Class::Red));
+    let one = PcrbModel {
+        obs: Obs::One,
+        ..model()
+    };
+    let path = vec![Pose::ORIGIN; 11];
+    let draws: Vec<Vec<u16>> = (0..11u16).map(|k| vec![k]).collect();
+    let given = one.bound_measured(&lms, &path, &[], &draws);
+    let mean = one.bound(&lms, &path, &[]);
+    assert!(close(given[10].position_m(), mean[10].position_m(), 1e-9));
+    assert!(given[9].position_m() > 1.1 * mean[9].position_m());
+}
