@@ -29,18 +29,28 @@ fn target(scenario: &str) -> f64 {
 }
 
 /// What the filter reaches today where it misses the target, less nothing:
-/// confusion-10 (colours only, 10 % wrong) pools 1.48 on these seeds (1.32
-/// in heading; 1.32 over seeds 1001–1200): the colour-only path loses
-/// accuracy even where every colour is right (docs/ACCURACY.md, issue 15
-/// phase 2). obs-one (one landmark a step) pools 1.85: a few of its twelve
-/// runs take long to find the right pose (over seeds 1001–1200 it pools
-/// 1.43). The limit is today's number plus the margin, a regression floor;
-/// [`targets_of_issue_15`] holds the target and fails there.
+/// obs-one (one landmark a step) pools 1.61 on these seeds against the
+/// bound given the sensor's draws (1.25 over seeds 1001–1200): a few of its
+/// twelve runs sit a few decimetres off for hundreds of steps
+/// (docs/ACCURACY.md, issue 15 phase 3). The limit is today's number plus
+/// the margin, a regression floor; [`targets_of_issue_15`] holds the target
+/// and fails there. (confusion-10, 1.48 here before phase 3, pools 1.19
+/// and is held to the target.)
 fn floor(scenario: &str) -> Option<f64> {
     match scenario {
-        "confusion-10" => Some(1.48),
-        "obs-one" => Some(1.86),
+        "obs-one" => Some(1.61),
         _ => None,
+    }
+}
+
+/// The pooled heading ratio a scenario may show: at the bound wherever ids
+/// are known (1.0 to 1.02 on these seeds); confusion-10, colours only, pools
+/// 1.10 here (1.13 over seeds 1001–1200; 1.32 before phase 3).
+fn heading_limit(scenario: &str) -> f64 {
+    if scenario == "confusion-10" {
+        1.2
+    } else {
+        1.1
     }
 }
 
@@ -87,10 +97,10 @@ fn every_scenario_is_within_its_target_of_the_bound() {
     check(true);
 }
 
-/// Issue 15's targets plus the margin, confusion-10 included: fails there
+/// Issue 15's targets plus the margin, obs-one included: fails there
 /// today (`cargo test -p tests --test accuracy_bound -- --ignored`).
 #[test]
-#[ignore = "obs-one and confusion-10 miss their targets: 1.85 and 1.48 on these seeds, want 1.3 + margin"]
+#[ignore = "obs-one misses its target: 1.61 on these seeds, want 1.3 + margin"]
 fn targets_of_issue_15() {
     check(false);
 }
@@ -126,9 +136,10 @@ fn check(with_floors: bool) {
         }
         // The heading is at the bound wherever ids are known.
         let h = st.pooled_heading.ratio();
-        if (h.is_nan() || h > 1.1) && st.name != "confusion-10" {
+        let hl = heading_limit(st.name);
+        if h.is_nan() || h > hl {
             missed.push(format!(
-                "{}: pooled heading ratio {:.3}, want ≤ 1.1",
+                "{}: pooled heading ratio {:.3}, want ≤ {hl:.1}",
                 st.name,
                 st.pooled_heading.ratio()
             ));
