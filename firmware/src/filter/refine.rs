@@ -335,7 +335,12 @@ impl<const N: usize> ParticleFilter<N> {
                 n_eff: cloud.n_eff,
                 ..t
             }),
-            _ => Some(cloud),
+            // The step's detections disagree with the track: they do not
+            // update it, and the track keeps its prediction.
+            _ => Some(Estimate {
+                n_eff: cloud.n_eff,
+                ..prior
+            }),
         };
     }
 
