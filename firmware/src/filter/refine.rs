@@ -421,6 +421,10 @@ impl<const N: usize> ParticleFilter<N> {
         // with the probability that the match is right.
         let mut targets: heapless::Vec<(f32, f32, f32, f32), { 2 * crate::hal::MAX_DETECTIONS }> =
             heapless::Vec::new();
+        // Per detection kept: how many of `targets` are its candidates, and
+        // its wrong-match density (for the covariance, `observed_cov`).
+        let mut groups: heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }> =
+            heapless::Vec::new();
         let mut agreeing = 0usize;
         for a in assoc {
             // The squared innovation and the landmark it is to.
@@ -457,9 +461,13 @@ impl<const N: usize> ParticleFilter<N> {
                 let g2 = in_gate(second).map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
                 // Cannot overflow: two targets per detection at most.
                 let _ = targets.push((lx, ly, a.bearing, match_weight(g1, g2 + rho)));
+                let mut count = 1u8;
                 if let Some((_, lx2, ly2)) = in_gate(second) {
                     let _ = targets.push((lx2, ly2, a.bearing, match_weight(g2, g1 + rho)));
+                    count = 2;
                 }
+                // Cannot overflow: one entry per detection.
+                let _ = groups.push((count, rho));
                 agreeing += 1;
             }
         }
@@ -500,10 +508,89 @@ impl<const N: usize> ParticleFilter<N> {
         }
         Some(Estimate {
             pose: x,
-            cov,
+            cov: observed_cov(&info0, &targets, &groups, x, var).unwrap_or(cov),
             n_eff: prior.n_eff,
         })
     }
+}
+
+/// The Laplace covariance of the mixture the detections are weighed by:
+/// the inverse of the *observed* information at `x` (the Hessian of the
+/// negative log-posterior), not the complete-data information
+/// `Σ wₖ hₖhₖᵀ/σ²` the Gauss–Newton steps use. By Louis's identity the
+/// two differ by the variance of the score over the association: per
+/// detection, with candidates `k` (weights `wₖ` at `x`, against the
+/// wrong-match density `ρ`), innovations `eₖ` and `bₖ = wₖ eₖ/σ²`,
+///
+/// `Mᵢ = Σₖ (wₖ/σ²)(1 − eₖ²/σ²) hₖhₖᵀ + (Σₖ bₖhₖ)(Σₖ bₖhₖ)ᵀ`
+///
+/// (one candidate: `(w/σ²)(1 − (1 − w) e²/σ²) hhᵀ`). An unambiguous match
+/// near its landmark counts fully; one whose match is in doubt (a
+/// same-colour neighbour as close, or an innovation where a confused
+/// colour or an outlier explains it about as well) counts for less: the
+/// association is information the detection does not have. `Mᵢ` never
+/// exceeds the complete-data term; where it is not positive semi-definite
+/// (the mixture is not log-concave there: beyond about `σ/√(1 − w)`) the
+/// detection counts as no information rather than negative. So the
+/// covariance is never tighter than the Gauss–Newton one. `None` if the
+/// information is not positive definite.
+fn observed_cov(
+    info0: &Sym,
+    targets: &[(f32, f32, f32, f32)],
+    groups: &[(u8, f32)],
+    x: Pose,
+    var: f32,
+) -> Option<Sym> {
+    let mut info = *info0;
+    let inv_var = 1.0 / var;
+    let mut rest = targets;
+    for &(count, rho) in groups {
+        let n = usize::from(count).min(rest.len()).min(2);
+        let (cands, tail) = rest.split_at(n);
+        rest = tail;
+        // Each candidate's Jacobian, innovation and Gaussian at `x`.
+        let mut hs = [[0.0f32; 3]; 2];
+        let mut es = [0.0f32; 2];
+        let mut gs = [0.0f32; 2];
+        for (k, &(lx, ly, z, _)) in cands.iter().enumerate() {
+            let (dx, dy) = (lx - x.x, ly - x.y);
+            let r2 = dx * dx + dy * dy;
+            if r2.is_nan() || r2 <= 0.0 {
+                continue;
+            }
+            hs[k] = [dy / r2, -dx / r2, -1.0];
+            let e = wrap(z - (math::atan2(dy, dx) - x.theta));
+            es[k] = e;
+            gs[k] = kernel::exp_neg(-e * e * (0.5 * inv_var));
+        }
+        let total = (gs[0] + gs[1]) + rho;
+        if !(total > 0.0) {
+            continue;
+        }
+        // Mᵢ = [h₀ h₁] A [h₀ h₁]ᵀ with A = diag(aₖ) + b bᵀ.
+        let w = [gs[0] / total, gs[1] / total];
+        let a = |k: usize| w[k] * inv_var * (1.0 - es[k] * es[k] * inv_var);
+        let b = [w[0] * es[0] * inv_var, w[1] * es[1] * inv_var];
+        let a00 = a(0) + b[0] * b[0];
+        let a11 = a(1) + b[1] * b[1];
+        let a01 = b[0] * b[1];
+        if !(a00 >= 0.0 && a11 >= 0.0 && a00 * a11 >= a01 * a01) {
+            continue;
+        }
+        let (h0, h1) = (hs[0], hs[1]);
+        let cross = [
+            2.0 * h0[0] * h1[0],
+            h0[0] * h1[1] + h1[0] * h0[1],
+            h0[0] * h1[2] + h1[0] * h0[2],
+            2.0 * h0[1] * h1[1],
+            h0[1] * h1[2] + h1[1] * h0[2],
+            2.0 * h0[2] * h1[2],
+        ];
+        for (((v, p), q), c) in info.iter_mut().zip(&outer(h0)).zip(&outer(h1)).zip(&cross) {
+            *v += (a00 * *p + a11 * *q) + a01 * *c;
+        }
+    }
+    inverse(&info)
 }
 
 #[cfg(test)]
