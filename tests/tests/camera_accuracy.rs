@@ -53,10 +53,11 @@ struct Thresholds {
     wrong_exceptions: &'static [(&'static str, f64)],
 }
 
-/// Issue 17's targets (see above). Not met yet: the filter's covariance is
-/// too tight (56–85 % of converged steps inside the 99 % ellipse on these
-/// seeds); the other targets are met here (every run right by step 300, at
-/// most 0.18 % confidently-wrong steps, no run off the map).
+/// Issue 17's targets (see above). Not met yet on these seeds: camera-90-noisy
+/// (seed 7 settled about 2.5 m from the true pose with a tight cloud:
+/// 3.77 % of its steps confidently wrong, 86.9 % of converged steps inside
+/// the 99 % ellipse) and camera-120-noisy (93.2 %); the other four
+/// scenarios meet every target here.
 const TARGETS: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 0.95,
@@ -69,24 +70,25 @@ const TARGETS: Thresholds = Thresholds {
 /// What the camera filter achieves today on these seeds, less a margin: a
 /// floor that fails on any change that loses ground. Today (the look-around
 /// of `firmware::app::drive`, the refined estimate of
-/// `firmware::filter::refine` with its match probabilities and its
-/// covariance on disagreement, and the encoder model's motion noise): five
-/// scenarios 10 of 10 right by step 300 with at most 0.14 % of their steps
-/// confidently wrong; camera-90-noisy 9 of 10, its seed 7 settled about
-/// 2.5 m from the true pose with a tight cloud (6.19 % of its steps
-/// confidently wrong), no run off the map, at least 75.3 % of converged
-/// steps inside the ellipse (camera-120-noisy; camera-90-noisy 80.4 %,
-/// camera-180-noisy 88.4 %, the clean ones 94.9–99.9 %). Over seeds 1–200
-/// (docs/ACCURACY.md) the same code has every camera scenario at 96–100 %
-/// right and 0–0.47 % confidently wrong: seed 7 is the ten-seed sample's
-/// bad draw, and the floor holds it where it is.
+/// `firmware::filter::refine` with its match probabilities, the observed
+/// information of the match mixture as its covariance, its covariance on
+/// disagreement and its prediction kept through a step that disagrees with
+/// it, and the encoder model's motion noise): five scenarios 10 of 10 right
+/// by step 300 with at most 0.14 % of their steps confidently wrong;
+/// camera-90-noisy 9 of 10, its seed 7 settled about 2.5 m from the true
+/// pose with a tight cloud (3.77 % of its steps confidently wrong), no run
+/// off the map, at least 86.9 % of converged steps inside the ellipse
+/// (camera-90-noisy; camera-120-noisy 93.2 %, camera-180-noisy 95.0 %, the
+/// clean ones 96.8–99.8 %). Over seeds 1–200 (docs/ACCURACY.md) camera-90-noisy
+/// is confidently wrong in under 1 % of its steps: seed 7 is the ten-seed
+/// sample's bad draw, and the floor holds it where it is.
 const FLOOR: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 59.0 / 60.0,
     confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.75,
-    wrong_exceptions: &[("camera-90-noisy", 0.065)],
+    consistent_min: 0.85,
+    wrong_exceptions: &[("camera-90-noisy", 0.04)],
 };
 
 fn camera_stats() -> Vec<ScenarioStats> {
