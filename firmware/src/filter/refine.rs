@@ -27,15 +27,18 @@
 //! against the outlier density, for a colour-only detection also against
 //! a confused colour and the runner-up landmark of its colour (which enters
 //! too, with its own probability): a wrong or ambiguous match does not
-//! count as a certain one, in the estimate or in its covariance.
+//! count as a certain one, in the estimate or in its covariance. The
+//! covariance reported and carried is the inverse of the mixture's
+//! *observed* information at the estimate (see `observed_cov`): the
+//! Gauss–Newton information less what the association itself would have
+//! told, so a match in doubt adds little certainty.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
 //! [`REFINE_BELOW_M`], heading σ under [`REFINE_BELOW_RAD`]); it is dropped,
 //! and the cloud's moments reported, whenever the cloud is not concentrated
 //! (a global start, a kidnapping), when particles were injected or the
-//! filter reinitialised, when fewer than half of the detections agree with
-//! it, and when it and the cloud disagree (the difference of their means
+//! filter reinitialised, and when it and the cloud disagree (the difference of their means
 //! outside the 99.9 % ellipse of the sum of their covariances) — unless, with
 //! known ids, the track's mean fits the update's detections better, in
 //! which case the cloud is moved onto the track (a tight cloud settled on a
@@ -45,7 +48,11 @@
 //! mean with the covariance of either being right (`½ Pc + ½ (Pt + d dᵀ)`
 //! about the cloud's mean, `d` the difference): a cloud short of distinct
 //! samples can be far tighter than its error, and the track would
-//! otherwise inherit that. Its cost is
+//! otherwise inherit that. An update in which fewer than half of the
+//! detections agree with the track (a step of mostly confused colours and
+//! outliers) leaves it at its prediction; it used to restart it from the
+//! cloud, with the cloud's covariance, and an impoverished cloud then set
+//! the track's error at several times its σ for hundreds of steps. Its cost is
 //! O(detections × landmarks) per update, independent of the particle count.
 //!
 //! # Examples
