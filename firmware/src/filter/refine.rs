@@ -638,6 +638,59 @@ mod tests {
     }
 
     #[test]
+    fn an_uncertain_match_adds_less_information() {
+        // A landmark 10 m ahead: its bearing constrains y and θ.
+        let x = Pose::ORIGIN;
+        let var = 0.035f32 * 0.035;
+        let prior = [1.0, 0.0, 0.0, 1.0, 0.0, 1.0];
+        let info0 = inverse(&prior).unwrap();
+        let at = |e: f32| [(10.0, 0.0, e, 1.0)];
+        // A wrong-match density like a camera's with 10 % confused colours.
+        let one = [(1u8, 0.0065f32)];
+        // On its landmark it is almost surely right: nearly the full
+        // information.
+        let exact = observed_cov(&info0, &at(0.0), &one, x, var).unwrap();
+        let h = [0.0, -0.1, -1.0];
+        let mut full = info0;
+        for (v, hh) in full.iter_mut().zip(&outer(h)) {
+            *v += *hh / var;
+        }
+        let full = inverse(&full).unwrap();
+        for (a, b) in exact.iter().zip(&full) {
+            assert!(
+                (a - b).abs() <= 1e-3 * b.abs().max(1e-6),
+                "{exact:?} {full:?}"
+            );
+        }
+        // At 2σ it counts for less, at 3σ (a wrong match explains it about
+        // as well) for nothing: the prior's variance comes back.
+        // (The variance of the bearing's own combination, `hᵀ P h`.)
+        let along = |p: &Sym| {
+            let v = mul_vec(p, h);
+            (h[0] * v[0] + h[1] * v[1]) + h[2] * v[2]
+        };
+        let two = observed_cov(&info0, &at(0.07), &one, x, var).unwrap();
+        assert!(along(&two) > 1.1 * along(&full), "{two:?} {full:?}");
+        let three = observed_cov(&info0, &at(0.105), &one, x, var).unwrap();
+        assert!((along(&three) - along(&prior)).abs() < 1e-5, "{three:?}");
+        // Two candidates for one detection at 1σ, equally good: less
+        // certain than the Gauss–Newton information with their weights
+        // says (which counts the association as known).
+        let pair = [(10.0, 0.0, 0.035, 0.5), (20.0, 0.0, 0.035, 0.5)];
+        let both = observed_cov(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
+        let g = kernel::exp_neg(-0.5);
+        let w = g / (2.0 * g + 1e-3);
+        let mut gn = info0;
+        for h in [[0.0, -0.1, -1.0], [0.0, -0.05, -1.0]] {
+            for (v, hh) in gn.iter_mut().zip(&outer(h)) {
+                *v += *hh * w / var;
+            }
+        }
+        let gn = inverse(&gn).unwrap();
+        assert!(both[3] > gn[3] && both[5] > gn[5], "{both:?} {gn:?}");
+    }
+
+    #[test]
     fn disagreement_covers_both_means() {
         let p = [0.01, 0.0, 0.0, 0.01, 0.0, 0.001];
         let d = [1.0, 0.0, 0.0];
