@@ -571,7 +571,7 @@ fn observed_cov(
             gs[k] = kernel::exp_neg(-e * e * (0.5 * inv_var));
         }
         let total = (gs[0] + gs[1]) + rho;
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             continue;
         }
         // Mᵢ = [h₀ h₁] A [h₀ h₁]ᵀ with A = diag(aₖ) + b bᵀ.
@@ -581,7 +581,8 @@ fn observed_cov(
         let a00 = a(0) + b[0] * b[0];
         let a11 = a(1) + b[1] * b[1];
         let a01 = b[0] * b[1];
-        if !(a00 >= 0.0 && a11 >= 0.0 && a00 * a11 >= a01 * a01) {
+        let semi_definite = a00 >= 0.0 && a11 >= 0.0 && a00 * a11 >= a01 * a01;
+        if !semi_definite {
             continue;
         }
         let (h0, h1) = (hs[0], hs[1]);
