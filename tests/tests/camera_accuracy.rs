@@ -79,9 +79,10 @@ const TARGETS: Thresholds = Thresholds {
 /// pose with a tight cloud (3.77 % of its steps confidently wrong), no run
 /// off the map, at least 86.9 % of converged steps inside the ellipse
 /// (camera-90-noisy; camera-120-noisy 93.2 %, camera-180-noisy 95.0 %, the
-/// clean ones 96.8–99.8 %). Over seeds 1–200 (docs/ACCURACY.md) camera-90-noisy
-/// is confidently wrong in under 1 % of its steps: seed 7 is the ten-seed
-/// sample's bad draw, and the floor holds it where it is.
+/// clean ones 96.8–99.8 %). Over seeds 1001–1200 (docs/ACCURACY.md, "Issue
+/// 17, phase 5") camera-90-noisy is confidently wrong in 0.77 % of its
+/// steps: seed 7 is the ten-seed sample's bad draw, and the floor holds it
+/// where it is.
 const FLOOR: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 59.0 / 60.0,
