@@ -34,14 +34,17 @@
 //! colour that no detection of its own colour claims (each of which enters
 //! too, with its own probability): a wrong, confused or ambiguous match
 //! does not count as a certain one, in the estimate or in its covariance.
+//! The covariance reported and carried is the inverse of the mixture's
+//! *observed* information at the estimate (see `observed_cov`): the
+//! Gauss–Newton information less what the association itself would have
+//! told, so a match in doubt adds little certainty.
 //!
 //! The cloud stays in charge. The track starts from the cloud's own moments
 //! the first step the cloud is concentrated (position σ under
 //! [`REFINE_BELOW_M`], heading σ under [`REFINE_BELOW_RAD`]); it is dropped,
 //! and the cloud's moments reported, whenever the cloud is not concentrated
 //! (a global start, a kidnapping), when particles were injected or the
-//! filter reinitialised, when fewer than half of the detections agree with
-//! it, and when it and the cloud disagree (the difference of their means
+//! filter reinitialised, and when it and the cloud disagree (the difference of their means
 //! outside the 99.9 % ellipse of the sum of their covariances) — unless, with
 //! known ids, the track's mean fits the update's detections better, in
 //! which case the cloud is moved onto the track (a tight cloud settled on a
@@ -51,7 +54,11 @@
 //! mean with the covariance of either being right (`½ Pc + ½ (Pt + d dᵀ)`
 //! about the cloud's mean, `d` the difference): a cloud short of distinct
 //! samples can be far tighter than its error, and the track would
-//! otherwise inherit that. Its cost is
+//! otherwise inherit that. An update in which fewer than half of the
+//! detections agree with the track (a step of mostly confused colours and
+//! outliers) leaves it at its prediction; it used to restart it from the
+//! cloud, with the cloud's covariance, and an impoverished cloud then set
+//! the track's error at several times its σ for hundreds of steps. Its cost is
 //! O(detections × landmarks) per update (colour-only: per iterate, plus
 //! O(detections²) to keep one landmark per detection), independent of the
 //! particle count.
@@ -202,9 +209,19 @@ fn bearing_from(x: Pose, lx: f32, ly: f32) -> f32 {
     math::atan2(ly - x.y, lx - x.x) - x.theta
 }
 
-/// The refinement's matched detections: landmark position, bearing and the
-/// probability that the match is right; three per detection at most.
-type Targets = heapless::Vec<(f32, f32, f32, f32), { 3 * crate::hal::MAX_DETECTIONS }>;
+/// The refinement's matched detections: landmark position, bearing, the
+/// probability that the match is right, and the candidate's prior odds
+/// against a right-colour match (1, or a confused colour's); three per
+/// detection at most.
+type Targets = heapless::Vec<Target5, { 3 * crate::hal::MAX_DETECTIONS }>;
+
+/// One of [`Targets`]: `(landmark x, landmark y, bearing, weight, odds)`.
+type Target5 = (f32, f32, f32, f32, f32);
+
+/// Per detection kept by [`ParticleFilter::match_targets`]: how many of the
+/// [`Targets`] (in order) are its candidates, and its wrong-match density
+/// (for the covariance, [`observed_cov`]).
+type Groups = heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }>;
 
 /// `x − m` with the heading wrapped.
 fn diff(x: Pose, m: Pose) -> [f32; 3] {
@@ -352,7 +369,12 @@ impl<const N: usize> ParticleFilter<N> {
                 n_eff: cloud.n_eff,
                 ..t
             }),
-            _ => Some(cloud),
+            // The step's detections disagree with the track: they do not
+            // update it, and the track keeps its prediction.
+            _ => Some(Estimate {
+                n_eff: cloud.n_eff,
+                ..prior
+            }),
         };
     }
 
@@ -413,6 +435,7 @@ impl<const N: usize> ParticleFilter<N> {
         map: &Map<L>,
         gate: f32,
         targets: &mut Targets,
+        groups: &mut Groups,
     ) -> usize {
         let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
         let floor = self.config.outlier_floor();
@@ -426,6 +449,7 @@ impl<const N: usize> ParticleFilter<N> {
         let c = self.config.class_confusion;
         let confused = if c > 0.0 { 0.5 * c / (1.0 - c) } else { 0.0 };
         targets.clear();
+        groups.clear();
         // Every landmark's bearing from `at`, once, if a detection is to be
         // matched by its colour; and each such detection's three nearest
         // of its colour (squared innovation, landmark index).
@@ -484,7 +508,9 @@ impl<const N: usize> ParticleFilter<N> {
                     if e * e <= gate {
                         let g1 = kernel::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
-                        let _ = targets.push((x, y, a.bearing, match_weight(g1, rho)));
+                        let _ = targets.push((x, y, a.bearing, match_weight(g1, rho), 1.0));
+                        // Cannot overflow: one entry per detection.
+                        let _ = groups.push((1, rho));
                         agreeing += 1;
                     }
                 }
@@ -508,16 +534,19 @@ impl<const N: usize> ParticleFilter<N> {
                         continue;
                     }
                     let (g1, g2, go) = (g(first), g(second), confused * g(other));
-                    for (t, gt, rest) in [
-                        (first, g1, g2 + go),
-                        (second, g2, g1 + go),
-                        (other, go, g1 + g2),
+                    let mut count = 0u8;
+                    for (t, gt, rest, odds) in [
+                        (first, g1, g2 + go, 1.0),
+                        (second, g2, g1 + go, 1.0),
+                        (other, go, g1 + g2, confused),
                     ] {
                         if let Some(l) = t.and_then(|(_, j)| lms.get(usize::from(j))) {
-                            let _ =
-                                targets.push((l.x, l.y, a.bearing, match_weight(gt, rest + rho)));
+                            let w = match_weight(gt, rest + rho);
+                            let _ = targets.push((l.x, l.y, a.bearing, w, odds));
+                            count += 1;
                         }
                     }
+                    let _ = groups.push((count, rho));
                     agreeing += 1;
                 }
             }
@@ -543,7 +572,8 @@ impl<const N: usize> ParticleFilter<N> {
         } * var;
         let m = prior.pose;
         let mut targets: Targets = heapless::Vec::new();
-        let agreeing = self.match_targets(m, assoc, map, gate, &mut targets);
+        let mut groups: Groups = heapless::Vec::new();
+        let agreeing = self.match_targets(m, assoc, map, gate, &mut targets, &mut groups);
         if assoc.len() >= MIN_DETECTIONS_TO_DISAGREE && 2 * agreeing < assoc.len() {
             return None;
         }
@@ -557,10 +587,10 @@ impl<const N: usize> ParticleFilter<N> {
         for _ in 0..ITERATIONS {
             let mut info = info0;
             if rematch && x != m {
-                self.match_targets(x, assoc, map, gate, &mut targets);
+                self.match_targets(x, assoc, map, gate, &mut targets, &mut groups);
             }
             let mut g = mul_vec(&info0, diff(m, x));
-            for &(lx, ly, z, w) in &targets {
+            for &(lx, ly, z, w, _) in &targets {
                 let (dx, dy) = (lx - x.x, ly - x.y);
                 let r2 = dx * dx + dy * dy;
                 if r2.is_nan() || r2 <= 0.0 {
@@ -587,10 +617,103 @@ impl<const N: usize> ParticleFilter<N> {
         }
         Some(Estimate {
             pose: x,
-            cov,
+            cov: observed_cov(&info0, &targets, &groups, x, var).unwrap_or(cov),
             n_eff: prior.n_eff,
         })
     }
+}
+
+/// The Laplace covariance of the mixture the detections are weighed by:
+/// the inverse of the *observed* information at `x` (the Hessian of the
+/// negative log-posterior), not the complete-data information
+/// `Σ wₖ hₖhₖᵀ/σ²` the Gauss–Newton steps use. By Louis's identity the
+/// two differ by the variance of the score over the association: per
+/// detection, with candidates `k` (weights `wₖ` at `x`, against the
+/// wrong-match density `ρ`), innovations `eₖ` and `bₖ = wₖ eₖ/σ²`,
+///
+/// `Mᵢ = Σₖ (wₖ/σ²)(1 − eₖ²/σ²) hₖhₖᵀ + (Σₖ bₖhₖ)(Σₖ bₖhₖ)ᵀ`
+///
+/// (one candidate: `(w/σ²)(1 − (1 − w) e²/σ²) hhᵀ`). An unambiguous match
+/// near its landmark counts fully; one whose match is in doubt (a
+/// same-colour neighbour as close, or an innovation where a confused
+/// colour or an outlier explains it about as well) counts for less: the
+/// association is information the detection does not have. `Mᵢ` never
+/// exceeds the complete-data term; where it is not positive semi-definite
+/// (the mixture is not log-concave there: beyond about `σ/√(1 − w)`) the
+/// detection counts as no information rather than negative. So the
+/// covariance is never tighter than the Gauss–Newton one. `None` if the
+/// information is not positive definite.
+fn observed_cov(
+    info0: &Sym,
+    targets: &[Target5],
+    groups: &[(u8, f32)],
+    x: Pose,
+    var: f32,
+) -> Option<Sym> {
+    let mut info = *info0;
+    let inv_var = 1.0 / var;
+    let mut rest = targets;
+    for &(count, rho) in groups {
+        let n = usize::from(count).min(rest.len()).min(3);
+        let (cands, tail) = rest.split_at(n);
+        rest = tail;
+        // Each candidate's Jacobian, innovation and prior-weighted
+        // Gaussian at `x`.
+        let mut hs = [[0.0f32; 3]; 3];
+        let mut es = [0.0f32; 3];
+        let mut gs = [0.0f32; 3];
+        for (k, &(lx, ly, z, _, odds)) in cands.iter().enumerate() {
+            let (dx, dy) = (lx - x.x, ly - x.y);
+            let r2 = dx * dx + dy * dy;
+            if r2.is_nan() || r2 <= 0.0 {
+                continue;
+            }
+            hs[k] = [dy / r2, -dx / r2, -1.0];
+            let e = wrap(z - (math::atan2(dy, dx) - x.theta));
+            es[k] = e;
+            gs[k] = odds * kernel::exp_neg(-e * e * (0.5 * inv_var));
+        }
+        let total = ((gs[0] + gs[1]) + gs[2]) + rho;
+        if total.is_nan() || total <= 0.0 {
+            continue;
+        }
+        // Mᵢ = Σₖ aₖ hₖhₖᵀ + (Σₖ bₖhₖ)(Σₖ bₖhₖ)ᵀ = [h] A [h]ᵀ with
+        // A = diag(a) + b bᵀ, positive semi-definite iff every principal
+        // minor is non-negative.
+        let mut a = [0.0f32; 3];
+        let mut b = [0.0f32; 3];
+        for k in 0..3 {
+            let w = gs[k] / total;
+            a[k] = w * inv_var * (1.0 - es[k] * es[k] * inv_var);
+            b[k] = w * es[k] * inv_var;
+        }
+        let (b2, pairs) = (
+            [b[0] * b[0], b[1] * b[1], b[2] * b[2]],
+            [(0, 1), (0, 2), (1, 2)],
+        );
+        let ones = (0..3).all(|k| a[k] + b2[k] >= 0.0);
+        let twos = pairs
+            .iter()
+            .all(|&(k, l)| a[k] * a[l] + a[k] * b2[l] + a[l] * b2[k] >= 0.0);
+        let three =
+            a[0] * a[1] * a[2] + b2[0] * a[1] * a[2] + b2[1] * a[0] * a[2] + b2[2] * a[0] * a[1];
+        if !(ones && twos && three >= 0.0) {
+            continue;
+        }
+        let mut s = [0.0f32; 3];
+        for k in 0..3 {
+            for (si, hi) in s.iter_mut().zip(&hs[k]) {
+                *si += b[k] * *hi;
+            }
+            for (v, p) in info.iter_mut().zip(&outer(hs[k])) {
+                *v += a[k] * *p;
+            }
+        }
+        for (v, p) in info.iter_mut().zip(&outer(s)) {
+            *v += *p;
+        }
+    }
+    inverse(&info)
 }
 
 #[cfg(test)]
@@ -648,16 +771,24 @@ mod tests {
         let pf: ParticleFilter<4> = ParticleFilter::new(FilterConfig::default());
         let gate = GATE_SIGMAS_SQ * pf.config.bearing_sigma_rad * pf.config.bearing_sigma_rad;
         let mut t: Targets = heapless::Vec::new();
+        let mut gr: Groups = heapless::Vec::new();
         // Both detections are nearest the second landmark: the one farther
         // from it takes the first.
-        let n = pf.match_targets(Pose::ORIGIN, &[red(0.028), red(0.035)], &map, gate, &mut t);
+        let n = pf.match_targets(
+            Pose::ORIGIN,
+            &[red(0.028), red(0.035)],
+            &map,
+            gate,
+            &mut t,
+            &mut gr,
+        );
         assert_eq!(n, 2);
         assert_eq!((t[0].0, t[0].1), (10.0, 0.0));
         assert_eq!((t[1].0, t[1].1), (10.0, 0.5));
         // A red detection where only a blue landmark is: nothing to match
         // without confusion, the blue one, almost surely, with it.
         assert_eq!(
-            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t),
+            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t, &mut gr),
             0
         );
         let confused = FilterConfig {
@@ -666,11 +797,64 @@ mod tests {
         };
         let pf: ParticleFilter<4> = ParticleFilter::new(confused);
         assert_eq!(
-            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t),
+            pf.match_targets(Pose::ORIGIN, &[red(0.3)], &map, gate, &mut t, &mut gr),
             1
         );
         assert_eq!(t.len(), 1);
         assert!((t[0].1 - 3.093).abs() < 1e-6 && t[0].3 > 0.9, "{:?}", t[0]);
+    }
+
+    #[test]
+    fn an_uncertain_match_adds_less_information() {
+        // A landmark 10 m ahead: its bearing constrains y and θ.
+        let x = Pose::ORIGIN;
+        let var = 0.035f32 * 0.035;
+        let prior = [1.0, 0.0, 0.0, 1.0, 0.0, 1.0];
+        let info0 = inverse(&prior).unwrap();
+        let at = |e: f32| [(10.0, 0.0, e, 1.0, 1.0)];
+        // A wrong-match density like a camera's with 10 % confused colours.
+        let one = [(1u8, 0.0065f32)];
+        // On its landmark it is almost surely right: nearly the full
+        // information.
+        let exact = observed_cov(&info0, &at(0.0), &one, x, var).unwrap();
+        let h = [0.0, -0.1, -1.0];
+        let mut full = info0;
+        for (v, hh) in full.iter_mut().zip(&outer(h)) {
+            *v += *hh / var;
+        }
+        let full = inverse(&full).unwrap();
+        for (a, b) in exact.iter().zip(&full) {
+            assert!(
+                (a - b).abs() <= 1e-3 * b.abs().max(1e-6),
+                "{exact:?} {full:?}"
+            );
+        }
+        // At 2σ it counts for less, at 3σ (a wrong match explains it about
+        // as well) for nothing: the prior's variance comes back.
+        // (The variance of the bearing's own combination, `hᵀ P h`.)
+        let along = |p: &Sym| {
+            let v = mul_vec(p, h);
+            (h[0] * v[0] + h[1] * v[1]) + h[2] * v[2]
+        };
+        let two = observed_cov(&info0, &at(0.07), &one, x, var).unwrap();
+        assert!(along(&two) > 1.1 * along(&full), "{two:?} {full:?}");
+        let three = observed_cov(&info0, &at(0.105), &one, x, var).unwrap();
+        assert!((along(&three) - along(&prior)).abs() < 1e-5, "{three:?}");
+        // Two candidates for one detection at 1σ, equally good: less
+        // certain than the Gauss–Newton information with their weights
+        // says (which counts the association as known).
+        let pair = [(10.0, 0.0, 0.035, 0.5, 1.0), (20.0, 0.0, 0.035, 0.5, 1.0)];
+        let both = observed_cov(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
+        let g = kernel::exp_neg(-0.5);
+        let w = g / (2.0 * g + 1e-3);
+        let mut gn = info0;
+        for h in [[0.0, -0.1, -1.0], [0.0, -0.05, -1.0]] {
+            for (v, hh) in gn.iter_mut().zip(&outer(h)) {
+                *v += *hh * w / var;
+            }
+        }
+        let gn = inverse(&gn).unwrap();
+        assert!(both[3] > gn[3] && both[5] > gn[5], "{both:?} {gn:?}");
     }
 
     #[test]
