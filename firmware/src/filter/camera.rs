@@ -210,7 +210,7 @@ impl CameraPass {
     }
 }
 
-impl<const N: usize> super::ParticleFilter<N> {
+impl<const N: usize, A: super::Arith> super::ParticleFilter<N, A> {
     /// The lost test of a class-only update: the fraction of the particles
     /// to replace by random poses, `1 − w_fast / (ratio · max(w_slow,
     /// lik_reference))`, when the cloud claims to be localised (spread

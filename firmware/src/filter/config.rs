@@ -304,6 +304,9 @@ pub enum FilterError {
     NonFinite,
     /// The filter has not been initialised.
     Uninitialised,
+    /// A position, odometry step or noise beyond what the filter's
+    /// arithmetic holds; refused, never wrapped.
+    OutOfRange,
 }
 
 impl core::fmt::Display for FilterError {
@@ -322,6 +325,9 @@ impl core::fmt::Display for FilterError {
             }
             FilterError::NonFinite => f.write_str("pose, spread or motion is not finite"),
             FilterError::Uninitialised => f.write_str("the filter has not been initialised"),
+            FilterError::OutOfRange => {
+                f.write_str("a position, odometry step or noise is beyond the filter's range")
+            }
         }
     }
 }

@@ -15,7 +15,7 @@ use super::config::FilterConfig;
 use super::lanes::{self, lane_sum, max_of, sweep_len, BLOCK, LANES};
 use super::moments::{block_moments, Moments};
 use super::prune::{BlockBound, Levels};
-use super::{ParticleFilter, UpdateReport};
+use super::{Arith, ParticleFilter, UpdateReport};
 use crate::geometry::{wrap, FieldOfView};
 use crate::hal::{Detection, MAX_DETECTIONS};
 use crate::map::{Bounds, Class, Map};
@@ -44,18 +44,30 @@ pub(super) enum Lik {
     Gaussian,
 }
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Per-particle log-likelihoods into `scratch` (as f32 bits), for the
     /// progressive-correction stages.
     pub(super) fn log_likelihoods<const L: usize>(&mut self, pass: &Pass, map: &Map<L>) {
         let n = self.len;
         let mut buf = BlockBuf::new();
+        let mut view = A::Views::default();
+        let prep = A::prepare(pass);
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
-            let (xs, ys, ts) = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
-            block_log_likelihoods(xs, ys, ts, pass, map, &mut buf);
+            let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
+            let (xs, ys, ts) = A::views(lanes.0, lanes.1, lanes.2, &mut view);
+            A::block_log_likelihoods(
+                lanes.0,
+                lanes.1,
+                lanes.2,
+                (xs, ys, ts),
+                pass,
+                &prep,
+                map,
+                &mut buf,
+            );
             let out = &mut self.scratch[r];
             for k in 0..len {
                 out[k] = finite_only(xs[k], ys[k], buf.ll[k]).to_bits();
@@ -75,14 +87,26 @@ impl<const N: usize> ParticleFilter<N> {
         let inv_d = 1.0 / pass.dets.len().max(1) as f32;
         let origin = self.origin();
         let mut buf = BlockBuf::new();
+        let mut view = A::Views::default();
+        let prep = A::prepare(pass);
         let (mut v, mut t) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
         let mut moments = Moments::EMPTY;
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
-            let (xs, ys, ts) = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
-            block_log_likelihoods(xs, ys, ts, pass, map, &mut buf);
+            let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
+            let (xs, ys, ts) = A::views(lanes.0, lanes.1, lanes.2, &mut view);
+            A::block_log_likelihoods(
+                lanes.0,
+                lanes.1,
+                lanes.2,
+                (xs, ys, ts),
+                pass,
+                &prep,
+                map,
+                &mut buf,
+            );
             let ws = &self.logw[r.clone()];
             let out = &mut self.scratch[r];
             for k in 0..len {

@@ -73,6 +73,7 @@
 //! assert!((est.n_eff - 100.0).abs() < 1e-3);
 //! ```
 
+mod arith;
 mod camera;
 mod config;
 mod lanes;
@@ -83,6 +84,7 @@ mod refine;
 mod resample;
 mod tempering;
 
+pub use arith::{Arith, Float, MotionStep};
 pub use camera::Camera;
 pub use config::{FilterConfig, FilterError, Kld, Recovery, Resampler, KLD_BINS};
 pub use measurement::innovation_sq;
@@ -93,7 +95,7 @@ pub use tempering::LOST_REFERENCE;
 use crate::geometry::wrap;
 use crate::hal::Detection;
 use crate::map::{Bounds, Map};
-use crate::math::{self, kernel, PI};
+use crate::math::{self, PI};
 use crate::model::{Integration, Motion, Pose};
 use crate::sampling;
 use measurement::{associate, Lik, Pass, Target};
@@ -153,18 +155,19 @@ pub struct UpdateReport {
     pub n_eff: f32,
 }
 
-/// A particle filter over at most `N` particles.
+/// A particle filter over at most `N` particles, in the arithmetic `A`
+/// ([`Float`] by default; see [`Arith`]).
 ///
 /// Storage is five arrays of `N` words: x, y, θ, log-weight and a scratch
 /// array (per-particle log-likelihoods during an update, replication counts
 /// during resampling), 20 bytes a particle in all.
 #[derive(Clone, Debug)]
-pub struct ParticleFilter<const N: usize> {
+pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     config: FilterConfig,
     len: usize,
-    x: [f32; N],
-    y: [f32; N],
-    th: [f32; N],
+    x: [A::Pos; N],
+    y: [A::Pos; N],
+    th: [A::Angle; N],
     logw: [f32; N],
     scratch: [u32; N],
     /// Long- and short-term averages of the per-detection likelihood
@@ -194,7 +197,7 @@ pub struct ParticleFilter<const N: usize> {
     spread: f32,
 }
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// The capacity, `N`.
     pub const CAPACITY: usize = N;
 
@@ -204,9 +207,9 @@ impl<const N: usize> ParticleFilter<N> {
         ParticleFilter {
             config,
             len: 0,
-            x: [0.0; N],
-            y: [0.0; N],
-            th: [0.0; N],
+            x: [A::POS_ZERO; N],
+            y: [A::POS_ZERO; N],
+            th: [A::ANGLE_ZERO; N],
             logw: [0.0; N],
             scratch: [0; N],
             w_slow: 0.0,
@@ -242,18 +245,18 @@ impl<const N: usize> ParticleFilter<N> {
         self.len == 0
     }
 
-    /// Particle x positions.
-    pub fn xs(&self) -> &[f32] {
+    /// Particle x positions (metres for [`Float`]).
+    pub fn xs(&self) -> &[A::Pos] {
         &self.x[..self.len]
     }
 
-    /// Particle y positions.
-    pub fn ys(&self) -> &[f32] {
+    /// Particle y positions (metres for [`Float`]).
+    pub fn ys(&self) -> &[A::Pos] {
         &self.y[..self.len]
     }
 
-    /// Particle headings.
-    pub fn thetas(&self) -> &[f32] {
+    /// Particle headings (radians for [`Float`]).
+    pub fn thetas(&self) -> &[A::Angle] {
         &self.th[..self.len]
     }
 
@@ -265,9 +268,9 @@ impl<const N: usize> ParticleFilter<N> {
     /// Particle `i` as a pose.
     pub fn particle(&self, i: usize) -> Option<Pose> {
         (i < self.len).then(|| Pose {
-            x: self.x[i],
-            y: self.y[i],
-            theta: self.th[i],
+            x: A::pos_f32(self.x[i]),
+            y: A::pos_f32(self.y[i]),
+            theta: A::angle_f32(self.th[i]),
         })
     }
 
@@ -310,11 +313,14 @@ impl<const N: usize> ParticleFilter<N> {
         if !bounds.is_valid() {
             return Err(FilterError::NonFinite);
         }
+        if !fits::<A>(bounds) {
+            return Err(FilterError::OutOfRange);
+        }
         self.start_over(n);
         for i in 0..n {
-            self.x[i] = sampling::uniform_in(rng, bounds.min_x, bounds.max_x);
-            self.y[i] = sampling::uniform_in(rng, bounds.min_y, bounds.max_y);
-            self.th[i] = sampling::uniform_in(rng, -PI, PI);
+            self.x[i] = A::pos(sampling::uniform_in(rng, bounds.min_x, bounds.max_x));
+            self.y[i] = A::pos(sampling::uniform_in(rng, bounds.min_y, bounds.max_y));
+            self.th[i] = A::angle(sampling::uniform_in(rng, -PI, PI));
             self.logw[i] = 0.0;
         }
         Ok(())
@@ -333,11 +339,14 @@ impl<const N: usize> ParticleFilter<N> {
         if !pose.is_finite() || sigma.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
             return Err(FilterError::NonFinite);
         }
+        if !(A::pos_fits(pose.x) && A::pos_fits(pose.y)) {
+            return Err(FilterError::OutOfRange);
+        }
         self.start_over(n);
         for i in 0..n {
-            self.x[i] = pose.x + sampling::gaussian(rng, sigma[0]);
-            self.y[i] = pose.y + sampling::gaussian(rng, sigma[1]);
-            self.th[i] = wrap(pose.theta + sampling::gaussian(rng, sigma[2]));
+            self.x[i] = A::pos(pose.x + sampling::gaussian(rng, sigma[0]));
+            self.y[i] = A::pos(pose.y + sampling::gaussian(rng, sigma[1]));
+            self.th[i] = A::angle(wrap(pose.theta + sampling::gaussian(rng, sigma[2])));
             self.logw[i] = 0.0;
         }
         Ok(())
@@ -362,28 +371,25 @@ impl<const N: usize> ParticleFilter<N> {
             Integration::Midpoint => 0.5,
         };
         let (d, r) = (motion.distance_m, motion.heading_change_rad);
+        let mut step = MotionStep {
+            d,
+            r,
+            sd,
+            sr,
+            half,
+            key: 0,
+        };
+        if !A::motion_fits(&step) {
+            return Err(FilterError::OutOfRange);
+        }
         // One draw from the caller's generator keys this step's noise; each
         // particle's pair of normals is a hash of (key, index), so the loop
         // has no serial dependency and vectorises.
-        let key = rng.next_u32();
+        step.key = rng.next_u32();
         self.cached = None;
         self.predict_track(motion, sd, sr);
         let n = self.len;
-        let (xs, ys, ths) = (&mut self.x[..n], &mut self.y[..n], &mut self.th[..n]);
-        for (i, ((x, y), th)) in xs
-            .iter_mut()
-            .zip(ys.iter_mut())
-            .zip(ths.iter_mut())
-            .enumerate()
-        {
-            let (n1, n2) = sampling::hashed_normals(key, i as u32);
-            let dd = d + sd * n1;
-            let dr = r + sr * n2;
-            let (s, c) = kernel::sin_cos(*th + half * dr);
-            *x += dd * c;
-            *y += dd * s;
-            *th = kernel::wrap(*th + dr);
-        }
+        A::predict(&mut self.x[..n], &mut self.y[..n], &mut self.th[..n], step);
         Ok(())
     }
 
@@ -401,6 +407,9 @@ impl<const N: usize> ParticleFilter<N> {
     ) -> Result<UpdateReport, FilterError> {
         if self.len == 0 {
             return Err(FilterError::Uninitialised);
+        }
+        if !fits::<A>(map.bounds()) {
+            return Err(FilterError::OutOfRange);
         }
         let mut report = UpdateReport::default();
         let assoc = associate(detections, map, &mut report);
@@ -491,6 +500,12 @@ impl<const N: usize> ParticleFilter<N> {
         self.spread = self.cloud_estimate().position_sigma();
         Ok(report)
     }
+}
+
+/// Whether the arithmetic's lanes hold every point of `b` (the map's
+/// landmarks are inside its bounds).
+fn fits<A: Arith>(b: &Bounds) -> bool {
+    A::pos_fits(b.min_x) && A::pos_fits(b.max_x) && A::pos_fits(b.min_y) && A::pos_fits(b.max_y)
 }
 
 #[cfg(test)]

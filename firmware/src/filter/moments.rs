@@ -6,11 +6,11 @@
 //! same bits.
 
 use super::lanes::{self, ess, max_of, BLOCK, LANES, MOMENTS};
-use super::{Estimate, ParticleFilter};
+use super::{Arith, Estimate, ParticleFilter};
 use crate::math::{self, kernel};
 use crate::model::Pose;
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Effective sample size of the current weights.
     pub fn n_eff(&self) -> f32 {
         ess(&self.logw[..self.len], None, 0.0)
@@ -46,16 +46,18 @@ impl<const N: usize> ParticleFilter<N> {
         let origin = self.origin();
         let mut moments = Moments::EMPTY;
         let (mut c, mut s) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        let mut view = A::Views::default();
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
-            let (xs, ys, ts, ws) = (
+            let (xs, ys, ts) = A::views(
                 &self.x[r.clone()],
                 &self.y[r.clone()],
                 &self.th[r.clone()],
-                &self.logw[r],
+                &mut view,
             );
+            let ws = &self.logw[r];
             for k in 0..len {
                 (s[k], c[k]) = kernel::sin_cos(ts[k]);
             }
@@ -70,9 +72,9 @@ impl<const N: usize> ParticleFilter<N> {
     /// `f32` sums; heading residuals wrapped about its heading).
     pub(super) fn origin(&self) -> Pose {
         Pose {
-            x: self.x[0],
-            y: self.y[0],
-            theta: self.th[0],
+            x: A::pos_f32(self.x[0]),
+            y: A::pos_f32(self.y[0]),
+            theta: A::angle_f32(self.th[0]),
         }
     }
 }

@@ -77,7 +77,7 @@
 //! ```
 
 use super::measurement::{Assoc, Target};
-use super::{Estimate, ParticleFilter, UpdateReport};
+use super::{Arith, Estimate, ParticleFilter, UpdateReport};
 use crate::geometry::wrap;
 use crate::map::Map;
 use crate::math::{self, kernel};
@@ -236,7 +236,7 @@ fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
     out
 }
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Whether the estimate is the refined one (the cloud is concentrated
     /// and the track agrees with it), rather than the cloud's moments.
     pub fn is_refined(&self) -> bool {
@@ -370,9 +370,9 @@ impl<const N: usize> ParticleFilter<N> {
     fn shift_cloud(&mut self, d: [f32; 3]) {
         let n = self.len;
         for i in 0..n {
-            self.x[i] += d[0];
-            self.y[i] += d[1];
-            self.th[i] = kernel::wrap(self.th[i] + d[2]);
+            self.x[i] = A::pos(A::pos_f32(self.x[i]) + d[0]);
+            self.y[i] = A::pos(A::pos_f32(self.y[i]) + d[1]);
+            self.th[i] = A::angle(kernel::wrap(A::angle_f32(self.th[i]) + d[2]));
         }
         self.cached = None;
     }

@@ -6,12 +6,12 @@
 
 use super::config::{Resampler, KLD_BINS};
 use super::lanes::max_of;
-use super::ParticleFilter;
+use super::{Arith, ParticleFilter};
 use crate::math::{self, kernel, PI};
 use crate::sampling;
 use rand_core::Rng;
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Resamples with the configured scheme, in place, and resets the
     /// weights to equal. With KLD-sampling on, the particle count becomes
     /// the KLD bound for the bins the resampled set occupies.
@@ -98,9 +98,10 @@ impl<const N: usize> ParticleFilter<N> {
             if self.scratch[i] == 0 {
                 continue;
             }
-            let bx = libm::floorf(self.x[i] * ix) as i32 as u32 as u64;
-            let by = libm::floorf(self.y[i] * ix) as i32 as u32 as u64;
-            let bt = libm::floorf((self.th[i] + PI) * ith) as u32 as u64;
+            let (x, y) = (A::pos_f32(self.x[i]), A::pos_f32(self.y[i]));
+            let bx = libm::floorf(x * ix) as i32 as u32 as u64;
+            let by = libm::floorf(y * ix) as i32 as u32 as u64;
+            let bt = libm::floorf((A::angle_f32(self.th[i]) + PI) * ith) as u32 as u64;
             let key = (bx & 0xff_ffff) | ((by & 0xff_ffff) << 24) | ((bt & 0xffff) << 48);
             if set.insert(key).is_err() {
                 return KLD_BINS;
@@ -224,10 +225,10 @@ pub(super) fn counts_from_pointers(
 /// `Σ counts` (at most the arrays' length). O(n), no extra storage: the
 /// survivors move to the front in order, then their extra copies fill the
 /// slots after them.
-pub(super) fn copy_by_counts(
-    x: &mut [f32],
-    y: &mut [f32],
-    th: &mut [f32],
+pub(super) fn copy_by_counts<P: Copy, T: Copy>(
+    x: &mut [P],
+    y: &mut [P],
+    th: &mut [T],
     counts: &mut [u32],
 ) -> usize {
     let cap = x.len();

@@ -8,7 +8,7 @@
 
 use super::lanes::{ess, lane_sums2, max_of};
 use super::moments::Moments;
-use super::ParticleFilter;
+use super::{Arith, ParticleFilter};
 use crate::geometry::wrap;
 use crate::map::Bounds;
 use crate::math::{self, kernel, PI};
@@ -26,7 +26,7 @@ use rand_core::Rng;
 /// `alpha_fast`, the test needs a few dozen detections to fire.
 pub const LOST_REFERENCE: f32 = 0.4;
 
-impl<const N: usize> ParticleFilter<N> {
+impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// The augmented-MCL injection for this update: replaces a fraction of
     /// the particles (chosen at random) by uniformly random poses with the
     /// largest weight, so this update's detections judge them at once.
@@ -51,9 +51,9 @@ impl<const N: usize> ParticleFilter<N> {
         let count = (frac * self.len as f32) as usize;
         for _ in 0..count {
             let i = sampling::index(rng, self.len);
-            self.x[i] = sampling::uniform_in(rng, bounds.min_x, bounds.max_x);
-            self.y[i] = sampling::uniform_in(rng, bounds.min_y, bounds.max_y);
-            self.th[i] = sampling::uniform_in(rng, -PI, PI);
+            self.x[i] = A::pos(sampling::uniform_in(rng, bounds.min_x, bounds.max_x));
+            self.y[i] = A::pos(sampling::uniform_in(rng, bounds.min_y, bounds.max_y));
+            self.th[i] = A::angle(sampling::uniform_in(rng, -PI, PI));
             self.logw[i] = 0.0;
         }
         if count > 0 {
@@ -220,16 +220,16 @@ impl<const N: usize> ParticleFilter<N> {
         }
         self.cached = None;
         let nf = n as f32;
-        let (x0, y0) = (self.x[0], self.y[0]);
+        let (x0, y0) = (A::pos_f32(self.x[0]), A::pos_f32(self.y[0]));
         let (mut sx, mut sy, mut sxx, mut syy, mut sc, mut ss) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
         for i in 0..n {
-            let (dx, dy) = (self.x[i] - x0, self.y[i] - y0);
+            let (dx, dy) = (A::pos_f32(self.x[i]) - x0, A::pos_f32(self.y[i]) - y0);
             sx += dx;
             sy += dy;
             sxx += dx * dx;
             syy += dy * dy;
-            sc += math::cos(self.th[i]);
-            ss += math::sin(self.th[i]);
+            sc += math::cos(A::angle_f32(self.th[i]));
+            ss += math::sin(A::angle_f32(self.th[i]));
         }
         let var = |s: f32, s2: f32| (s2 / nf - (s / nf) * (s / nf)).max(0.0);
         // Circular standard deviation from the mean resultant length.
@@ -247,9 +247,12 @@ impl<const N: usize> ParticleFilter<N> {
         let (lo_x, hi_x) = (bounds.min_x - gx, bounds.max_x + gx);
         let (lo_y, hi_y) = (bounds.min_y - gy, bounds.max_y + gy);
         for i in 0..n {
-            self.x[i] = (self.x[i] + sampling::gaussian(rng, hx)).clamp(lo_x, hi_x);
-            self.y[i] = (self.y[i] + sampling::gaussian(rng, hy)).clamp(lo_y, hi_y);
-            self.th[i] = wrap(self.th[i] + sampling::gaussian(rng, hth));
+            let (x, y) = (A::pos_f32(self.x[i]), A::pos_f32(self.y[i]));
+            self.x[i] = A::pos((x + sampling::gaussian(rng, hx)).clamp(lo_x, hi_x));
+            self.y[i] = A::pos((y + sampling::gaussian(rng, hy)).clamp(lo_y, hi_y));
+            self.th[i] = A::angle(wrap(
+                A::angle_f32(self.th[i]) + sampling::gaussian(rng, hth),
+            ));
         }
     }
 }

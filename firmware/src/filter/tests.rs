@@ -5,7 +5,7 @@ use super::resample::*;
 use super::*;
 use crate::map::Landmark;
 use crate::map::{Class, Map};
-use crate::math::TAU;
+use crate::math::{kernel, TAU};
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 
