@@ -28,7 +28,7 @@
 //! It uses nothing but the core, `rand_core`, `rand_xorshift` and `core`,
 //! so it builds for the board and for the host alike.
 
-use crate::filter::{FilterConfig, FilterError, ParticleFilter, Resampler};
+use crate::filter::{Arith, FilterConfig, FilterError, ParticleFilter, Resampler};
 use crate::geometry::wrap;
 use crate::hal::{Detection, Detections, MAX_DETECTIONS};
 use crate::map::{Bounds, Class, Landmark, Map};
@@ -281,8 +281,8 @@ impl Totals {
 /// A filter initialised for the scenario with `n` particles and run
 /// through the warm-up: the world, the map and the filter's generator to go
 /// on with.
-pub fn setup<const N: usize>(
-    pf: &mut ParticleFilter<N>,
+pub fn setup<const N: usize, A: Arith>(
+    pf: &mut ParticleFilter<N, A>,
     n: usize,
     detections: usize,
 ) -> Result<(Circuit, BenchMap, XorShiftRng), FilterError> {
@@ -290,8 +290,8 @@ pub fn setup<const N: usize>(
 }
 
 /// [`setup`] with the sensor reporting as `sensing` says.
-pub fn setup_with<const N: usize>(
-    pf: &mut ParticleFilter<N>,
+pub fn setup_with<const N: usize, A: Arith>(
+    pf: &mut ParticleFilter<N, A>,
     n: usize,
     detections: usize,
     sensing: Sensing,
@@ -311,8 +311,8 @@ pub fn setup_with<const N: usize>(
 /// One filter step as [`crate::app::App::step`] does it: predict,
 /// update (resampling when needed), estimate. Returns whether the update
 /// resampled.
-pub fn step<const N: usize>(
-    pf: &mut ParticleFilter<N>,
+pub fn step<const N: usize, A: Arith>(
+    pf: &mut ParticleFilter<N, A>,
     motion: Motion,
     detections: &[Detection],
     map: &BenchMap,
@@ -326,8 +326,8 @@ pub fn step<const N: usize>(
 
 /// Runs `steps` more steps, timing predict, update and estimate with
 /// `clock` (read four times a step; the world's own work is not timed).
-pub fn measure<const N: usize, C: FnMut() -> u64>(
-    pf: &mut ParticleFilter<N>,
+pub fn measure<const N: usize, A: Arith, C: FnMut() -> u64>(
+    pf: &mut ParticleFilter<N, A>,
     world: &mut Circuit,
     map: &BenchMap,
     rng: &mut XorShiftRng,
@@ -390,8 +390,8 @@ impl From<core::fmt::Error> for ReportError {
 /// steps, `case:` with its [`Totals`]), one line each, written to `out`.
 /// `now` is the board's clock (SysTick ticks); `host-sim`'s bench reader
 /// parses these lines, so their format is the boards' contract with it.
-pub fn report<const N: usize, W: core::fmt::Write>(
-    pf: &mut ParticleFilter<N>,
+pub fn report<const N: usize, A: Arith, W: core::fmt::Write>(
+    pf: &mut ParticleFilter<N, A>,
     cases: &[Case],
     now: impl Fn() -> u64,
     out: &mut W,

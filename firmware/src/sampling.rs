@@ -103,6 +103,25 @@ pub fn hashed_normals(key: u32, i: u32) -> (f32, f32) {
     )
 }
 
+/// [`hashed_normals`] before scaling: the two centred byte sums
+/// (Irwin–Hall, in `[-510, 510]`, standard deviation 147.8), for integer
+/// arithmetic.
+#[inline(always)]
+pub fn hashed_sums(key: u32, i: u32) -> (i32, i32) {
+    const GOLDEN: u32 = 0x9e37_79b9;
+    let a = key.wrapping_add(i.wrapping_mul(2).wrapping_mul(GOLDEN));
+    (
+        byte_sum(mix32(a)) - 510,
+        byte_sum(mix32(a.wrapping_add(GOLDEN))) - 510,
+    )
+}
+
+/// The sum of a word's four bytes.
+#[inline(always)]
+fn byte_sum(h: u32) -> i32 {
+    ((h & 0xff) + ((h >> 8) & 0xff) + ((h >> 16) & 0xff) + (h >> 24)) as i32
+}
+
 /// An index in `0..n` (`n > 0`), by Lemire's multiply-shift (bias below
 /// `n / 2^32`, negligible at the sizes the core uses).
 #[inline]

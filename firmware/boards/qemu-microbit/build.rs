@@ -13,6 +13,7 @@ fn main() {
     for (bin, layout) in [
         ("qemu-microbit", "memory-microbit.x"),
         ("bench", "memory-an385.x"),
+        ("bench-fixed", "memory-an385.x"),
     ] {
         let dir = out.join(bin);
         fs::create_dir_all(&dir).expect("create a memory.x directory in OUT_DIR");

@@ -27,6 +27,15 @@ use crate::math::kernel;
 use crate::sampling;
 use core::fmt::Debug;
 
+mod fixed;
+pub use fixed::{Fixed, I16F16};
+/// The fixed-point formats' limits and integer kernels.
+pub mod fixed_point {
+    pub use super::fixed::{
+        atan2_turns, sin_cos_q14, MAX_SIGMA_M, MAX_SIGMA_RAD, MAX_STEP_M, RANGE_M,
+    };
+}
+
 mod sealed {
     pub trait Sealed {}
 }
@@ -51,7 +60,8 @@ pub struct MotionStep {
     pub key: u32,
 }
 
-/// An arithmetic for the particle lanes (sealed).
+/// An arithmetic for the particle lanes (sealed: [`Float`] and the
+/// fixed-point one).
 pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + 'static {
     /// A position lane's element.
     type Pos: Copy + Debug + PartialEq;

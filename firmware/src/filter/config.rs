@@ -305,7 +305,8 @@ pub enum FilterError {
     /// The filter has not been initialised.
     Uninitialised,
     /// A position, odometry step or noise beyond what the filter's
-    /// arithmetic holds; refused, never wrapped.
+    /// arithmetic holds ([`Fixed`](super::Fixed)'s limits); refused, never
+    /// wrapped.
     OutOfRange,
 }
 

@@ -84,7 +84,7 @@ mod refine;
 mod resample;
 mod tempering;
 
-pub use arith::{Arith, Float, MotionStep};
+pub use arith::{fixed_point, Arith, Fixed, Float, MotionStep, I16F16};
 pub use camera::Camera;
 pub use config::{FilterConfig, FilterError, Kld, Recovery, Resampler, KLD_BINS};
 pub use measurement::innovation_sq;

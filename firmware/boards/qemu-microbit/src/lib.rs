@@ -13,7 +13,8 @@
 //!   `host-sim --target qemu-m0` drives;
 //! - `bench` (`src/bin/bench.rs`): instruction counts of the filter
 //!   compiled for thumbv6m, run on QEMU's mps2-an385 (a Cortex-M3 with
-//!   4 MiB of RAM: the same instructions, more room).
+//!   4 MiB of RAM: the same instructions, more room), and `bench-fixed`,
+//!   the same for the fixed-point filter (both: [`bench::run`]).
 //!
 //! The Cortex-M0 (ARMv6-M) has no atomic read-modify-write instructions:
 //! shared state here is either written by one side only or guarded by a
@@ -23,6 +24,7 @@
 //! failure; so does a HardFault.
 #![no_std]
 
+pub mod bench;
 pub mod cycles;
 pub mod uart;
 

@@ -1,0 +1,666 @@
+//! The fixed-point arithmetic ([`Fixed`]): integer lanes and integer
+//! per-particle kernels, for cores without an FPU (a Cortex-M0, where every
+//! `f32` operation is a software routine).
+//!
+//! | lane | format | range | resolution |
+//! |---|---|---|---|
+//! | x, y | [`I16F16`] (`fixed` crate) | ±[`RANGE_M`] = ±2 048 m accepted (the format holds ±32 768 m; a difference of two positions then stays under 2²⁸ bits, which the CORDIC needs) | 2⁻¹⁶ m = 15.3 µm |
+//! | heading | `u32` binary angle: a full turn is 2³² | wraps by itself | 2π / 2³² = 1.46 nrad |
+//!
+//! The kernels:
+//!
+//! - **predict**: the hashed Irwin–Hall noise as integer sums, the step in
+//!   Q16 metres and binary-angle turns, `sin`/`cos` from a 4096-entry Q14
+//!   table ([`sin_cos_q14`]); positions add with saturation, headings with
+//!   wrap-around (free).
+//! - **the weighing pass** (known-id detections): the bearing to each
+//!   landmark by a 13-step integer CORDIC ([`atan2_turns`], no `atan2`, no
+//!   division), the innovation `e = (θ + z) − bearing` as one wrapping
+//!   subtraction of binary angles, and the penalty `min(e² / 2σ², −floor)`
+//!   in Q12 nats by one multiply with the pass's constants
+//!   ([`FixedPass`]). Float's innovation is `sin² e` (`2 − sin² e` behind);
+//!   this one is `e²` itself (the two agree to `e⁴/3`, below the floor), and
+//!   without a floor (progressive-correction stages) it is capped at `2`,
+//!   float's largest. Class-only detections and the camera terms run the
+//!   float code on the lanes' `f32` views.
+//!
+//! What stays `f32`, reading the lanes through their views: log-weights,
+//! the moments and the estimate, tempering, refinement, resampling
+//! (docs/BENCHMARKS.md, issue 14, says what each costs on the M0).
+//!
+//! Out-of-range input is refused, never wrapped: a position beyond
+//! [`RANGE_M`], an odometry step over [`MAX_STEP_M`] or a turn over π, a
+//! motion noise σ over [`MAX_SIGMA_M`] / [`MAX_SIGMA_RAD`]
+//! ([`FilterError::OutOfRange`](crate::filter::FilterError::OutOfRange)).
+
+use super::super::lanes::BLOCK;
+use super::super::measurement::{block_log_likelihoods, BlockBuf, Pass, Target};
+use super::{sealed, Arith, MotionStep};
+use crate::geometry::wrap;
+use crate::hal::MAX_DETECTIONS;
+use crate::map::Map;
+use crate::math::{self, PI, TAU};
+use crate::sampling;
+pub use fixed::types::I16F16;
+
+/// Positions accepted, metres (either sign).
+pub const RANGE_M: f32 = 2_048.0;
+/// The largest odometry distance a step may carry, metres.
+pub const MAX_STEP_M: f32 = 4.0;
+/// The largest motion-noise σ of the distance, metres.
+pub const MAX_SIGMA_M: f32 = 1.0;
+/// The largest motion-noise σ of the heading change, radians.
+pub const MAX_SIGMA_RAD: f32 = 0.9;
+
+/// Binary-angle turns per radian.
+const TURNS_PER_RAD: f32 = 4_294_967_296.0 / TAU;
+/// A quarter turn.
+const QUARTER: u32 = 1 << 30;
+/// Fractional bits of the per-particle log-likelihood sums (Q12 nats).
+const LL_FRAC: u32 = 12;
+/// The largest penalty of one detection, nats: `MAX_DETECTIONS` of them fit
+/// an `i32` in Q12.
+const MAX_PENALTY: f32 = (1u64 << 31) as f32 / (1u32 << LL_FRAC) as f32 / MAX_DETECTIONS as f32;
+/// CORDIC steps ([`atan2_turns`]): the last rotates by atan(2⁻¹²),
+/// 0.24 mrad, about the bearing's worst error.
+const CORDIC_STEPS: usize = 13;
+
+/// Fixed-point lanes: [`I16F16`] positions, binary-angle headings (module
+/// docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Fixed;
+
+impl sealed::Sealed for Fixed {}
+
+/// One block's `f32` views of fixed lanes.
+pub struct FixedViews {
+    x: [f32; BLOCK],
+    y: [f32; BLOCK],
+    t: [f32; BLOCK],
+}
+
+impl Default for FixedViews {
+    fn default() -> Self {
+        FixedViews {
+            x: [0.0; BLOCK],
+            y: [0.0; BLOCK],
+            t: [0.0; BLOCK],
+        }
+    }
+}
+
+/// A known-id detection in integers: its bearing (binary angle) and the
+/// landmark (I16F16 bits).
+#[derive(Clone, Copy, Debug, Default)]
+struct KnownFixed {
+    z: u32,
+    lx: i32,
+    ly: i32,
+}
+
+/// A weighing pass's detections and constants in integers, prepared once
+/// a pass ([`Arith::prepare`]).
+pub struct FixedPass {
+    /// Whether every detection is known-id and the camera is off (else the
+    /// float code runs on the views).
+    integer: bool,
+    dets: heapless::Vec<KnownFixed, MAX_DETECTIONS>,
+    /// `e16² ≥ lim` (e16: the innovation in 2⁻¹⁶ turns) scores `cap`.
+    lim: u32,
+    /// Q12 nats of the cap.
+    cap: i32,
+    /// The penalty is `((e16² >> s1) · k) >> s2`.
+    k: u32,
+    s1: u32,
+    s2: u32,
+}
+
+impl FixedPass {
+    fn new(pass: &Pass) -> Self {
+        let mut dets = heapless::Vec::new();
+        let mut integer = pass.camera.is_none();
+        for &(cz, sz, target) in &pass.dets {
+            match target {
+                Target::Known { x, y } => {
+                    let z = turns(math::atan2(sz, cz));
+                    let d = KnownFixed {
+                        z,
+                        lx: pos_bits(x),
+                        ly: pos_bits(y),
+                    };
+                    // Cannot overflow: as many as the pass holds.
+                    let _ = dets.push(d);
+                }
+                Target::Class(_) => integer = false,
+            }
+        }
+        FixedPass {
+            integer,
+            dets,
+            ..Self::from_consts(pass.inv2var, pass.floor)
+        }
+    }
+
+    /// The penalty's constants for `1 / 2σ²` and the floor (`-inf`: none),
+    /// no detections.
+    fn from_consts(inv2var: f32, floor: f32) -> Self {
+        // Nats per unit of e16²: (2π / 2¹⁶)² / 2σ².
+        let unit = TAU / 65_536.0;
+        let per = inv2var * unit * unit;
+        let cap_nats = if floor > f32::NEG_INFINITY {
+            -floor
+        } else {
+            2.0 * inv2var
+        };
+        let cap_nats = cap_nats.clamp(0.0, MAX_PENALTY);
+        let lim_f = if per > 0.0 {
+            cap_nats / per
+        } else {
+            f32::INFINITY
+        };
+        let lim = if lim_f >= 4.0e9 {
+            u32::MAX
+        } else {
+            lim_f as u32
+        };
+        // lim >> s1 below 2¹⁶ and k in [2¹⁵, 2¹⁶): the product fits a u32
+        // (a σ under 0.01° would want k larger; it saturates).
+        let s1 = 32 - (lim >> 16).leading_zeros();
+        let mut kf = per * (1u32 << LL_FRAC) as f32 * (1u64 << s1) as f32;
+        let mut s2 = 0u32;
+        while kf < 32_768.0 && s2 < 31 {
+            kf *= 2.0;
+            s2 += 1;
+        }
+        FixedPass {
+            integer: false,
+            dets: heapless::Vec::new(),
+            lim,
+            cap: (cap_nats * (1u32 << LL_FRAC) as f32) as i32,
+            k: kf.min(65_535.0) as u32,
+            s1,
+            s2,
+        }
+    }
+
+    /// The penalty of innovation `e` (binary angle), Q12 nats: exact to a
+    /// unit below `e16² < 2¹⁶`; above, `e16² >> s1` in 32 bits while that
+    /// keeps 8 bits (relative error ≤ 2⁻⁸; with a floor, as in the full
+    /// update, `s1` is about 5), else in 64 (a stage without a floor).
+    #[inline(always)]
+    fn penalty(&self, e: u32) -> i32 {
+        let e16 = (e as i32) >> 16;
+        let sq = (e16 * e16) as u32;
+        let shift = self.s1 + self.s2;
+        if sq >= self.lim {
+            self.cap
+        } else if sq < 1 << 16 && shift < 32 {
+            ((sq * self.k) >> shift) as i32
+        } else if self.s1 <= 8 {
+            (((sq >> self.s1) * self.k) >> self.s2) as i32
+        } else {
+            ((u64::from(sq) * u64::from(self.k)) >> shift) as i32
+        }
+    }
+}
+
+impl Arith for Fixed {
+    type Pos = I16F16;
+    type Angle = u32;
+    type Views = FixedViews;
+    type Prepared = FixedPass;
+    const NAME: &'static str = "fixed";
+    const POS_ZERO: I16F16 = I16F16::ZERO;
+    const ANGLE_ZERO: u32 = 0;
+
+    fn pos_fits(v: f32) -> bool {
+        v.is_finite() && math::abs(v) <= RANGE_M
+    }
+    fn motion_fits(m: &MotionStep) -> bool {
+        math::abs(m.d) <= MAX_STEP_M
+            && math::abs(m.r) <= PI
+            && (0.0..=MAX_SIGMA_M).contains(&m.sd)
+            && (0.0..=MAX_SIGMA_RAD).contains(&m.sr)
+    }
+    fn pos(v: f32) -> I16F16 {
+        I16F16::from_bits(pos_bits(v))
+    }
+    #[inline(always)]
+    fn pos_f32(p: I16F16) -> f32 {
+        p.to_bits() as f32 * (1.0 / 65_536.0)
+    }
+    fn angle(v: f32) -> u32 {
+        turns(v)
+    }
+    #[inline(always)]
+    fn angle_f32(a: u32) -> f32 {
+        a as i32 as f32 * (PI / 2_147_483_648.0)
+    }
+
+    fn views<'a>(
+        xs: &'a [I16F16],
+        ys: &'a [I16F16],
+        ts: &'a [u32],
+        buf: &'a mut FixedViews,
+    ) -> (&'a [f32], &'a [f32], &'a [f32]) {
+        let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
+        for k in 0..len {
+            buf.x[k] = Self::pos_f32(xs[k]);
+            buf.y[k] = Self::pos_f32(ys[k]);
+            buf.t[k] = Self::angle_f32(ts[k]);
+        }
+        (&buf.x[..len], &buf.y[..len], &buf.t[..len])
+    }
+
+    fn predict(xs: &mut [I16F16], ys: &mut [I16F16], ts: &mut [u32], m: MotionStep) {
+        // The step in integers (motion_fits bounds every factor: see the
+        // comments on the products).
+        let d = pos_bits(m.d); // |d| ≤ 4 m: ≤ 2¹⁸
+        let r = turns(m.r);
+        // σ per unit of the centred byte sum (±510; its σ is 147.8), in
+        // Q24 metres (≤ 1 m: ≤ 113 512, · 510 < 2³¹) and in turns (≤ 0.9
+        // rad: ≤ 4.2e6, · 510 < 2³¹).
+        let sd = libm::roundf(m.sd * (16_777_216.0 / 147.800_54)) as i32;
+        let sr = libm::roundf(m.sr * (TURNS_PER_RAD / 147.800_54)) as i32;
+        let midpoint = m.half > 0.0;
+        for (i, ((x, y), th)) in xs
+            .iter_mut()
+            .zip(ys.iter_mut())
+            .zip(ts.iter_mut())
+            .enumerate()
+        {
+            let (n1, n2) = sampling::hashed_sums(m.key, i as u32);
+            // Q16; |dd| < 4 + 3.45 m.
+            let dd = d + ((n1 * sd) >> 8);
+            let dr = r.wrapping_add((n2 * sr) as u32);
+            let h = if midpoint {
+                th.wrapping_add(((dr as i32) >> 1) as u32)
+            } else {
+                *th
+            };
+            let (s, c) = sin_cos_q14(h);
+            // Q13 · Q14 = Q27 (< 2³¹), back to Q16.
+            let dd13 = dd >> 3;
+            *x = I16F16::from_bits(x.to_bits().saturating_add((dd13 * c) >> 11));
+            *y = I16F16::from_bits(y.to_bits().saturating_add((dd13 * s) >> 11));
+            *th = th.wrapping_add(dr);
+        }
+    }
+
+    #[allow(private_interfaces)]
+    fn prepare(pass: &Pass) -> FixedPass {
+        FixedPass::new(pass)
+    }
+
+    #[allow(private_interfaces)]
+    fn block_log_likelihoods<const L: usize>(
+        xs: &[I16F16],
+        ys: &[I16F16],
+        ts: &[u32],
+        v: (&[f32], &[f32], &[f32]),
+        pass: &Pass,
+        prep: &FixedPass,
+        map: &Map<L>,
+        buf: &mut BlockBuf,
+    ) {
+        if !prep.integer {
+            block_log_likelihoods(v.0, v.1, v.2, pass, map, buf);
+            return;
+        }
+        let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
+        for k in 0..len {
+            let (x, y, th) = (xs[k].to_bits(), ys[k].to_bits(), ts[k]);
+            let (s, c) = sin_cos_q14(th);
+            buf.s[k] = s as f32 * (1.0 / 16_384.0);
+            buf.c[k] = c as f32 * (1.0 / 16_384.0);
+            let mut acc = 0i32;
+            for d in &prep.dets {
+                // |lx − x| < 2²⁸ (both within ±2¹¹ m): room for the
+                // CORDIC's growth (≤ 1.65 · √2).
+                let dx = d.lx.wrapping_sub(x);
+                let dy = d.ly.wrapping_sub(y);
+                let e = th.wrapping_add(d.z).wrapping_sub(atan2_turns(dy, dx));
+                acc -= prep.penalty(e);
+            }
+            buf.ll[k] = acc as f32 * (1.0 / (1u32 << LL_FRAC) as f32);
+        }
+    }
+}
+
+/// `v` metres as I16F16 bits, rounded, saturating (NaN to 0).
+fn pos_bits(v: f32) -> i32 {
+    libm::roundf(v * 65_536.0) as i32
+}
+
+/// `v` radians as a binary angle (wrapped; NaN to 0).
+fn turns(v: f32) -> u32 {
+    libm::roundf(wrap(v) * TURNS_PER_RAD) as i64 as u32
+}
+
+/// Entries of the sine table: 2¹² a turn.
+const SIN_BITS: u32 = 12;
+
+/// `sin` of `2π i / 4096` in Q14, computed at compile time.
+static SIN_Q14: [i16; 1 << SIN_BITS] = sin_table();
+
+const fn sin_table() -> [i16; 1 << SIN_BITS] {
+    let mut t = [0i16; 1 << SIN_BITS];
+    let mut i = 0;
+    while i < t.len() {
+        let x = core::f64::consts::TAU * i as f64 / t.len() as f64;
+        let v = const_sin(x) * 16_384.0;
+        t[i] = if v >= 0.0 {
+            (v + 0.5) as i16
+        } else {
+            (v - 0.5) as i16
+        };
+        i += 1;
+    }
+    t
+}
+
+/// `sin x` for `x` in `[0, 2π)`, by its Taylor series about the nearest
+/// multiple of π/2 (compile time only).
+const fn const_sin(x: f64) -> f64 {
+    let q = (x / core::f64::consts::FRAC_PI_2 + 0.5) as i32;
+    let r = x - q as f64 * core::f64::consts::FRAC_PI_2;
+    // sin r and cos r, |r| ≤ π/4: 12 terms are far below f64's last place.
+    let (mut s, mut c, mut term_s, mut term_c) = (0.0f64, 0.0f64, r, 1.0f64);
+    let mut n = 0;
+    while n < 12 {
+        s += term_s;
+        c += term_c;
+        let k = 2.0 * n as f64;
+        term_s = -term_s * r * r / ((k + 2.0) * (k + 3.0));
+        term_c = -term_c * r * r / ((k + 1.0) * (k + 2.0));
+        n += 1;
+    }
+    match q & 3 {
+        0 => s,
+        1 => c,
+        2 => -s,
+        _ => -c,
+    }
+}
+
+/// `(sin, cos)` of a binary angle in Q14, from the table at the nearest of
+/// 4096 headings (worst error π/4096 rad).
+#[inline(always)]
+pub fn sin_cos_q14(a: u32) -> (i32, i32) {
+    let shift = 32 - SIN_BITS;
+    let i = (a.wrapping_add(1 << (shift - 1)) >> shift) as usize;
+    let mask = (1 << SIN_BITS) - 1;
+    let j = (i + (1 << (SIN_BITS - 2))) & mask;
+    (i32::from(SIN_Q14[i & mask]), i32::from(SIN_Q14[j]))
+}
+
+/// `atan(2⁻ᵏ)` in binary-angle turns, computed at compile time.
+static ATAN_TURNS: [u32; CORDIC_STEPS] = atan_table();
+
+const fn atan_table() -> [u32; CORDIC_STEPS] {
+    let mut t = [0u32; CORDIC_STEPS];
+    let mut k = 0;
+    while k < CORDIC_STEPS {
+        let x = 1.0 / (1u64 << k) as f64;
+        let a = if k == 0 {
+            core::f64::consts::FRAC_PI_4
+        } else {
+            // x ≤ ½: the series converges fast.
+            let (mut sum, mut p, mut n) = (0.0f64, x, 0);
+            while n < 40 {
+                let term = p / (2 * n + 1) as f64;
+                sum += if n % 2 == 0 { term } else { -term };
+                p *= x * x;
+                n += 1;
+            }
+            sum
+        };
+        t[k] = (a / core::f64::consts::TAU * 4_294_967_296.0 + 0.5) as u32;
+        k += 1;
+    }
+    t
+}
+
+/// The direction of `(dx, dy)` as a binary angle, by CORDIC vectoring:
+/// a quarter-turn into the right half-plane, then [`CORDIC_STEPS`]
+/// shift-and-add rotations driving `dy` to 0 (no multiply, no division;
+/// `|dx|, |dy| < 2²⁹`). `(0, 0)` gives 0.
+#[inline(always)]
+pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
+    let (mut x, mut y, mut a) = if dx >= 0 {
+        (dx, dy, 0u32)
+    } else if dy >= 0 {
+        (dy, -dx, QUARTER)
+    } else {
+        (-dy, dx, QUARTER.wrapping_neg())
+    };
+    let mut k = 0;
+    while k < CORDIC_STEPS {
+        let (xs, ys) = (x >> k, y >> k);
+        if y >= 0 {
+            x += ys;
+            y -= xs;
+            a = a.wrapping_add(ATAN_TURNS[k]);
+        } else {
+            x -= ys;
+            y += xs;
+            a = a.wrapping_sub(ATAN_TURNS[k]);
+        }
+        k += 1;
+    }
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sine_table_is_within_a_q14_step() {
+        for i in 0..4096u32 {
+            let a = i << 20;
+            let x = f64::from(i) * std::f64::consts::TAU / 4096.0;
+            let (s, c) = sin_cos_q14(a);
+            assert!((f64::from(s) / 16_384.0 - x.sin()).abs() <= 0.5 / 16_384.0 + 1e-12);
+            assert!((f64::from(c) / 16_384.0 - x.cos()).abs() <= 0.5 / 16_384.0 + 1e-12);
+        }
+    }
+
+    #[test]
+    fn cordic_bearings_are_within_a_quarter_milliradian() {
+        // The 13 steps leave atan(2⁻¹²) = 0.24 mrad; the shifts' truncation
+        // adds to it only at a few centimetres.
+        for (r, bound) in [
+            (0.1f64, 6.0e-4),
+            (0.3, 4.0e-4),
+            (5.0, 2.5e-4),
+            (100.0, 2.5e-4),
+            (4095.0, 2.5e-4),
+        ] {
+            let mut worst = 0.0f64;
+            for i in 0..10_000 {
+                let t = f64::from(i) * std::f64::consts::TAU / 10_000.0 - std::f64::consts::PI;
+                let dx = (r * t.cos() * 65_536.0) as i32; // Q16
+                let dy = (r * t.sin() * 65_536.0) as i32;
+                let a = atan2_turns(dy, dx) as i32 as f64 * std::f64::consts::PI / 2_147_483_648.0;
+                let e = (a - f64::from(dy).atan2(f64::from(dx)) + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                worst = worst.max(e.abs());
+            }
+            assert!(worst < bound, "r {r}: worst {worst}");
+        }
+    }
+
+    #[test]
+    fn conversions_round_trip_and_refuse_out_of_range() {
+        assert_eq!(Fixed::pos_f32(Fixed::pos(1.5)), 1.5);
+        assert_eq!(Fixed::pos_f32(Fixed::pos(-12.25)), -12.25);
+        assert!(Fixed::pos_fits(RANGE_M) && !Fixed::pos_fits(RANGE_M * 1.001));
+        assert!(!Fixed::pos_fits(f32::NAN) && !Fixed::pos_fits(f32::INFINITY));
+        for v in [-3.0f32, -1.0, 0.0, 0.5, 3.1] {
+            assert!((Fixed::angle_f32(Fixed::angle(v)) - v).abs() < 1e-6, "{v}");
+        }
+        // A heading past π wraps (binary angles): 3π/2 is −π/2.
+        assert!((Fixed::angle_f32(Fixed::angle(1.5 * PI)) + 0.5 * PI).abs() < 1e-6);
+    }
+
+    #[test]
+    fn penalty_is_the_floored_squared_innovation() {
+        // σ = 2°, floor −6: the penalty e²/2σ² capped at 6 nats.
+        let sigma = 2.0f32.to_radians();
+        let inv2var = 0.5 / (sigma * sigma);
+        for (floor, cap) in [(-6.0f32, 6.0f32), (f32::NEG_INFINITY, 2.0 * inv2var)] {
+            let p = FixedPass::from_consts(inv2var, floor);
+            for e in [
+                0.0f32,
+                0.1 * sigma,
+                sigma,
+                2.0 * sigma,
+                5.0 * sigma,
+                1.0,
+                3.0,
+            ] {
+                let got = p.penalty(turns(e)) as f32 / 4096.0;
+                let want = (inv2var * e * e).min(cap);
+                assert!(
+                    (got - want).abs() <= 0.004 * want + 0.001,
+                    "e {e}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}
+
+/// The fixed filter against the float one on the bench scenario (its
+/// circuit and map: `bench-scenario`, on in workspace test runs).
+#[cfg(test)]
+#[cfg(feature = "bench-scenario")]
+mod scenario_tests {
+    use super::*;
+    use crate::bench_scenario;
+    use crate::filter::{FilterConfig, Float, ParticleFilter};
+
+    /// The bench scenario's final position error, mm, in either arithmetic.
+    fn scenario_error<A: Arith>(detections: usize) -> u32 {
+        let mut pf: Box<ParticleFilter<400, A>> =
+            Box::new(ParticleFilter::new(FilterConfig::default()));
+        let (mut world, map, mut rng) = bench_scenario::setup(&mut *pf, 400, detections).unwrap();
+        let t = bench_scenario::measure(&mut *pf, &mut world, &map, &mut rng, 60, || 0);
+        assert_eq!(t.reinitialised, 0);
+        t.position_error_mm
+    }
+
+    #[test]
+    fn the_fixed_filter_tracks_the_bench_circuit_as_the_float_one_does() {
+        for d in [1, 10] {
+            let (fixed, float) = (scenario_error::<Fixed>(d), scenario_error::<Float>(d));
+            assert!(
+                fixed < 150 && float < 150,
+                "{d} detections: fixed {fixed} mm, float {float} mm"
+            );
+        }
+    }
+
+    #[test]
+    fn a_seed_fixes_the_fixed_filter_bit_for_bit() {
+        let run = || {
+            let mut pf: Box<ParticleFilter<200, Fixed>> =
+                Box::new(ParticleFilter::new(FilterConfig::default()));
+            let (mut world, map, mut rng) = bench_scenario::setup(&mut *pf, 200, 3).unwrap();
+            bench_scenario::measure(&mut *pf, &mut world, &map, &mut rng, 10, || 0);
+            (
+                pf.xs().to_vec(),
+                pf.thetas().to_vec(),
+                pf.log_weights().to_vec(),
+            )
+        };
+        assert_eq!(run(), run());
+    }
+}
+
+#[cfg(test)]
+mod filter_tests {
+    use super::*;
+    use crate::filter::{FilterConfig, FilterError, ParticleFilter};
+    use crate::map::{Bounds, Map};
+    use crate::model::{Motion, Pose};
+    use rand_core::SeedableRng;
+
+    #[test]
+    fn out_of_range_input_is_refused_and_changes_nothing() {
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(4);
+        let mut pf: ParticleFilter<50, Fixed> = ParticleFilter::new(FilterConfig::default());
+        let far = Bounds::square(3_000.0);
+        assert_eq!(
+            pf.init_global(&far, 50, &mut rng),
+            Err(FilterError::OutOfRange)
+        );
+        assert!(pf.is_empty());
+        let beyond = Pose::new(RANGE_M + 1.0, 0.0, 0.0);
+        assert_eq!(
+            pf.init_around(beyond, [0.1; 3], 50, &mut rng),
+            Err(FilterError::OutOfRange)
+        );
+        pf.init_around(Pose::new(1.0, 2.0, 0.5), [0.1; 3], 50, &mut rng)
+            .unwrap();
+        let before = (pf.xs().to_vec(), pf.ys().to_vec(), pf.thetas().to_vec());
+        for m in [
+            Motion {
+                distance_m: MAX_STEP_M * 1.01,
+                heading_change_rad: 0.0,
+            },
+            Motion {
+                distance_m: 0.1,
+                heading_change_rad: 3.2,
+            },
+        ] {
+            assert_eq!(pf.predict(m, &mut rng), Err(FilterError::OutOfRange));
+        }
+        pf.predict(
+            Motion {
+                distance_m: MAX_STEP_M,
+                heading_change_rad: -3.1,
+            },
+            &mut rng,
+        )
+        .unwrap();
+        assert_ne!(pf.xs(), &before.0[..]);
+        let map: Map<4> = Map::new(far).unwrap();
+        assert_eq!(pf.update(&[], &map, &mut rng), Err(FilterError::OutOfRange));
+        // The float filter takes the same map.
+        let mut fl: ParticleFilter<50> = ParticleFilter::new(FilterConfig::default());
+        fl.init_global(&far, 50, &mut rng).unwrap();
+        assert!(fl.update(&[], &map, &mut rng).is_ok());
+    }
+
+    #[test]
+    fn positions_saturate_at_the_format_and_headings_wrap() {
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(5);
+        let quiet = FilterConfig {
+            motion: crate::model::MotionNoise {
+                d_per_m: 0.0,
+                d_per_rad: 0.0,
+                rad_per_rad: 0.0,
+                rad_per_m: 0.0,
+                floor_m: 0.0,
+                floor_rad: 0.0,
+            },
+            ..FilterConfig::default()
+        };
+        let mut pf: ParticleFilter<8, Fixed> = ParticleFilter::new(quiet);
+        pf.init_around(Pose::new(RANGE_M, 0.0, 0.0), [0.0; 3], 8, &mut rng)
+            .unwrap();
+        for _ in 0..20_000 {
+            let m = Motion {
+                distance_m: MAX_STEP_M,
+                heading_change_rad: 0.0,
+            };
+            pf.predict(m, &mut rng).unwrap();
+        }
+        // 80 km east of +2 km: held at the format's edge, not wrapped west.
+        assert!(pf.xs().iter().all(|x| *x == I16F16::MAX), "{:?}", pf.xs());
+        let p = pf.particle(0).unwrap();
+        assert!(p.theta.abs() < 0.2, "{p:?}");
+    }
+}
