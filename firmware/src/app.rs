@@ -48,7 +48,9 @@
 //! ```
 
 use crate::driver::{Driver, DriverConfig, DriverError, Plan, Progress};
-use crate::filter::{Estimate, FilterConfig, FilterError, ParticleFilter, UpdateReport};
+use crate::filter::{
+    Arith, Estimate, FilterConfig, FilterError, Float, ParticleFilter, UpdateReport,
+};
 use crate::hal::{
     BearingSensor, Detections, Error as _, ErrorKind, Motors, WheelEncoders, WheelSpeeds,
 };
@@ -298,12 +300,13 @@ pub struct StepOutput {
 }
 
 /// The localization and control application: `N` particles, `L` landmarks,
-/// `W` waypoints or command segments.
+/// `W` waypoints or command segments, the filter in the arithmetic `A`
+/// ([`Float`] by default).
 #[derive(Clone, Debug)]
-pub struct App<const N: usize, const L: usize, const W: usize> {
+pub struct App<const N: usize, const L: usize, const W: usize, A: Arith = Float> {
     config: AppConfig,
     map: Map<L>,
-    filter: ParticleFilter<N>,
+    filter: ParticleFilter<N, A>,
     driver: Driver<W>,
     odometry: Odometry,
     rng: XorShiftRng,
@@ -326,7 +329,7 @@ pub struct App<const N: usize, const L: usize, const W: usize> {
     looking: bool,
 }
 
-impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
+impl<const N: usize, const L: usize, const W: usize, A: Arith> App<N, L, W, A> {
     /// A configured app with an empty map of the given bounds and no plan.
     /// Add landmarks with [`Self::map_mut`], set a plan, then [`Self::reset`].
     pub fn new(config: AppConfig, bounds: Bounds) -> Result<Self, ConfigError> {
@@ -436,7 +439,7 @@ impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
     }
 
     /// The filter (for particle snapshots).
-    pub fn filter(&self) -> &ParticleFilter<N> {
+    pub fn filter(&self) -> &ParticleFilter<N, A> {
         &self.filter
     }
 

@@ -283,6 +283,11 @@ struct Common {
     link_faults: Option<String>,
     #[command(flatten)]
     firmware: FirmwareArgs,
+    /// The filter's arithmetic: float, or fixed (fixed-point lanes and
+    /// integer kernels; --target direct only: the wire does not carry it
+    /// yet).
+    #[arg(long, value_enum, default_value = "float")]
+    arith: host_sim::sim::Arith,
     /// Also write the run as an MCAP file (Foxglove's schemas, JSON).
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
@@ -374,7 +379,11 @@ fn run(mode: &RunMode) -> Result<String, CliError> {
             return Err(CliError::NoFirmware(elf.clone()));
         }
     }
-    let opts = host_sim::sim::RunOptions { target, faults };
+    let opts = host_sim::sim::RunOptions {
+        target,
+        faults,
+        arith: common.arith,
+    };
     let total = cfg.planned_steps();
     let bar = (!common.quiet && std::io::stderr().is_terminal() && total >= 200).then(|| {
         let b = indicatif::ProgressBar::new(u64::from(total));

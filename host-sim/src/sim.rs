@@ -30,6 +30,7 @@ use crate::record::{DetectionRecord, RunRecord, StepRecord};
 use crate::world::{stream_seed, World};
 use firmware::app::{AppConfig, DriveMode, InitMode};
 use firmware::driver::{Plan, RandomGoals};
+use firmware::filter::Fixed;
 use firmware::geometry::wrap;
 use firmware::hal::{Detections, WheelSpeeds};
 use firmware::hil::{detection, wire_detection};
@@ -81,6 +82,28 @@ impl Target {
     }
 }
 
+/// The filter's arithmetic (`--arith`): `firmware::filter::Float` or
+/// `firmware::filter::Fixed`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Arith {
+    /// IEEE `f32` lanes (the default).
+    #[default]
+    Float,
+    /// Fixed-point lanes, integer per-particle kernels (for cores without
+    /// an FPU). The wire does not carry the arithmetic yet: `direct` only.
+    Fixed,
+}
+
+impl Arith {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arith::Float => "float",
+            Arith::Fixed => "fixed",
+        }
+    }
+}
+
 /// How to run.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RunOptions {
@@ -88,6 +111,8 @@ pub struct RunOptions {
     pub target: Target,
     /// Faults injected on the link (`sil` and `qemu` only).
     pub faults: Option<LinkFaults>,
+    /// The filter's arithmetic (anything but float: `direct` only).
+    pub arith: Arith,
 }
 
 /// Per-step hook for progress reporting.
@@ -168,6 +193,7 @@ pub fn replay(data: &Dataset, target: &Target) -> Result<RunOutput, SimError> {
     let opts = RunOptions {
         target: target.clone(),
         faults: None,
+        arith: Arith::Float,
     };
     with_firmware(cfg.particles, cfg.seed, &opts, |fw| replay_on(data, fw))
 }
@@ -185,7 +211,18 @@ fn with_firmware<T: Send>(
             .name("sim".into())
             .stack_size(64 << 20)
             .spawn_scoped(s, move || -> Result<T, SimError> {
+                if opts.arith != Arith::Float && opts.target != Target::Direct {
+                    return Err(SimError::ArithNeedsDirect {
+                        arith: opts.arith.name(),
+                        target: opts.target.name(),
+                    });
+                }
                 match &opts.target {
+                    Target::Direct if opts.arith == Arith::Fixed => match particles {
+                        n if n <= 1024 => body(&mut Direct::<1024, Fixed> { app: None }),
+                        n if n <= 16_384 => body(&mut Direct::<16_384, Fixed> { app: None }),
+                        _ => body(&mut Direct::<{ MAX_PARTICLES as usize }, Fixed> { app: None }),
+                    },
                     Target::Direct => match particles {
                         n if n <= 1024 => body(&mut Direct::<1024> { app: None }),
                         n if n <= 16_384 => body(&mut Direct::<16_384> { app: None }),

@@ -30,7 +30,11 @@ pub fn run_on(
     target: host_sim::sim::Target,
     faults: Option<host_sim::link::LinkFaults>,
 ) -> host_sim::sim::RunOutput {
-    let opts = host_sim::sim::RunOptions { target, faults };
+    let opts = host_sim::sim::RunOptions {
+        target,
+        faults,
+        arith: host_sim::sim::Arith::Float,
+    };
     host_sim::sim::run_with(cfg, &opts, &mut |_, _| {})
         .unwrap_or_else(|e| panic!("run failed: {e}"))
 }

@@ -10,6 +10,8 @@
 //! - `qemu_m0_float`: the same for the Cortex-M0 build (thumbv6m, soft
 //!   float; `firmware/boards/qemu-microbit`'s bench on mps2-an385) at
 //!   100 × 1, 400 × 1 and 400 × 10;
+//! - `qemu_m0_fixed`: the same cases for the fixed-point filter
+//!   (`ParticleFilter<N, Fixed>`, the board's `bench-fixed`);
 //! - `board`: the HIL node ELF's `.text`, `.rodata` and static RAM, the
 //!   Cortex-M4F's `size_of` of a 1000-particle node and filter, and the
 //!   node's stack high-water mark in QEMU (its stack is painted at boot,
@@ -148,6 +150,30 @@ fn measure_qemu(dir: &Path, measured: &mut Metrics) {
         );
     }
     bench::qemu_metrics_in(&m0, "qemu_m0_float", measured);
+
+    // The fixed-point filter on the same core (qemu-microbit's
+    // bench-fixed: ParticleFilter<N, Fixed>).
+    let fx = bench::run_qemu_bench_on(&m0_dir.join(bench::BENCH_FIXED_BIN), qemu::M0.bench_machine)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for c in &fx.cases {
+        assert_eq!(
+            c.totals.reinitialised, 0,
+            "the fixed-point M0 scenario lost track at {} particles",
+            c.particles
+        );
+        // It exists to be cheaper than soft float: at least twice (the
+        // issue's target is four times; docs/BENCHMARKS.md has where it
+        // stands).
+        let (f, s) = (
+            fx.step_instructions_per_particle_step(c),
+            m0.step_instructions_per_particle_step(
+                m0.case_with(c.particles, c.detections, c.correspondence, 0.0)
+                    .unwrap_or_else(|| panic!("no float case {}", c.label())),
+            ),
+        );
+        assert!(2.0 * f <= s, "{}: fixed {f:.0} vs float {s:.0}", c.label());
+    }
+    bench::qemu_metrics_in(&fx, "qemu_m0_fixed", measured);
 }
 
 /// The HIL node's stack high-water marks in QEMU, bytes: on a fresh boot

@@ -133,6 +133,7 @@ fn check(target: &Target) {
             &RunOptions {
                 target: target.clone(),
                 faults,
+                ..RunOptions::default()
             },
             &mut |_, _| {},
         )

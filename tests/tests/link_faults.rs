@@ -30,8 +30,16 @@ fn cfg(steps: u32) -> SimConfig {
 
 fn run(cfg: &SimConfig, target: Target, spec: &str) -> RunOutput {
     let faults = Some(LinkFaults::parse(spec).expect("a fault spec"));
-    sim::run_with(cfg, &RunOptions { target, faults }, &mut |_, _| {})
-        .unwrap_or_else(|e| panic!("{spec}: run failed: {e}"))
+    sim::run_with(
+        cfg,
+        &RunOptions {
+            target,
+            faults,
+            ..RunOptions::default()
+        },
+        &mut |_, _| {},
+    )
+    .unwrap_or_else(|e| panic!("{spec}: run failed: {e}"))
 }
 
 /// The fault-free trace of the 300-step run on sil.
@@ -146,6 +154,7 @@ fn a_retransmission_that_never_gets_through_is_a_clear_error() {
         &RunOptions {
             target: Target::Sil,
             faults,
+            ..RunOptions::default()
         },
         &mut |_, _| {},
     ) else {

@@ -61,7 +61,7 @@ fn over_capacity_is_refused_with_the_capacity_named() {
     c.particles = M0_PARTICLES + 1;
     let opts = sim::RunOptions {
         target: Target::QemuM0(Some(elf)),
-        faults: None,
+        ..sim::RunOptions::default()
     };
     match sim::run_with(&c, &opts, &mut |_, _| {}) {
         Err(e @ SimError::TooManyParticles { asked, capacity }) => {

@@ -150,7 +150,7 @@ fn lag_config() -> SimConfig {
 fn trace(cfg: &SimConfig, target: Target) -> String {
     let opts = RunOptions {
         target,
-        faults: None,
+        ..RunOptions::default()
     };
     let out = sim::run_with(cfg, &opts, &mut |_, _| {}).expect("runs");
     trace_csv(&out.record)

@@ -77,7 +77,7 @@ impl DriveMode {
     }
 }
 
-impl<const N: usize, const L: usize, const W: usize> App<N, L, W> {
+impl<const N: usize, const L: usize, const W: usize, A: crate::filter::Arith> App<N, L, W, A> {
     /// The step's body command (after limits) and what decided it: the
     /// plan, a scan, the motion guard (see [`DriveMode`]). Scans and the
     /// guard apply to waypoint plans only; command segments run open loop.

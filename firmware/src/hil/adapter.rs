@@ -39,8 +39,8 @@ use hil_protocol::{StepInput, StepOutput};
 /// caller decides `dt_s`: the HIL node stretches it over lost steps) and
 /// returns the step's wire output, `dropped_frames` reported in it.
 /// Detections the app could not read count as rejected.
-pub fn step_app<const N: usize, const L: usize, const W: usize>(
-    app: &mut App<N, L, W>,
+pub fn step_app<const N: usize, const L: usize, const W: usize, A: crate::filter::Arith>(
+    app: &mut App<N, L, W, A>,
     input: &StepInput,
     dt_s: f32,
     dropped_frames: u32,

@@ -98,6 +98,9 @@ pub enum BenchError {
     /// `--workload run` or `--fov-deg` with `--target qemu` (the board runs
     /// its compiled-in tracking cases, all round).
     QemuTrackingOnly,
+    /// `--arith fixed` without `--target qemu-m0` (the fixed-point bench is
+    /// the M0 board's `bench-fixed`).
+    FixedOnM0Only,
     /// The `run` workload's simulation failed.
     Run(crate::sim::SimError),
     /// An ELF could not be read.
@@ -180,6 +183,9 @@ impl fmt::Display for BenchError {
             BenchError::QemuTrackingOnly => f.write_str(
                 "--target qemu runs the board's compiled-in tracking cases, all round: \
                  no --workload run, no --fov-deg",
+            ),
+            BenchError::FixedOnM0Only => f.write_str(
+                "--arith fixed benches the M0 board's bench-fixed: --target qemu-m0 only",
             ),
             BenchError::Run(e) => write!(f, "the run workload: {e}"),
             BenchError::Elf(e) => write!(f, "{e}"),

@@ -156,6 +156,7 @@ pub fn run_workload(args: &BenchArgs, steps: u32) -> Result<HostRun, BenchError>
         &RunOptions {
             target: Target::Direct,
             faults: None,
+            arith: sim::Arith::Float,
         },
         &mut |_, _| {},
     )

@@ -73,7 +73,7 @@ pub use error::BenchError;
 pub use host::{host_memory, run_host, HostMemory, HostRun, Totals, HOST_CAPACITIES};
 pub use qemu::{
     board_target_dir, build_board, build_m0_board, run_qemu_bench, run_qemu_bench_on, QemuCase,
-    QemuReport, BENCH_BIN,
+    QemuReport, BENCH_BIN, BENCH_FIXED_BIN,
 };
 pub use scenario::{Sensing, LANDMARKS, WARMUP_STEPS};
 
@@ -216,6 +216,10 @@ pub struct BenchArgs {
     /// The firmware's math backend [default: host: this build's; qemu: libm].
     #[arg(long, value_enum)]
     pub math: Option<MathBackend>,
+    /// The filter's arithmetic: float, or fixed (the M0 board's
+    /// `bench-fixed`: --target qemu-m0 only).
+    #[arg(long, value_enum, default_value = "float")]
+    pub arith: crate::sim::Arith,
     /// A prebuilt board `bench` ELF for --target qemu [default: build it].
     #[arg(long, value_name = "ELF")]
     pub firmware: Option<PathBuf>,
@@ -266,6 +270,9 @@ pub fn bench_main(args: &BenchArgs) -> Result<String, BenchError> {
         return Err(BenchError::NoParticles);
     }
     args.sensing()?;
+    if args.arith != crate::sim::Arith::Float && args.target != BenchTarget::QemuM0 {
+        return Err(BenchError::FixedOnM0Only);
+    }
     match args.target {
         BenchTarget::Host => host::bench_host(args),
         BenchTarget::Qemu | BenchTarget::QemuM0 => qemu::bench_qemu(args),

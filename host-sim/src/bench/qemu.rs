@@ -15,6 +15,8 @@ use std::time::Duration;
 
 /// The board's bench binary.
 pub const BENCH_BIN: &str = "bench";
+/// The M0 board's bench binary of the fixed-point filter.
+pub const BENCH_FIXED_BIN: &str = "bench-fixed";
 
 /// One case the board's bench binary measured (SysTick ticks).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -337,7 +339,12 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
             } else {
                 build_board(math)?
             };
-            (dir.join(BENCH_BIN), dir.join(board.node_bin))
+            let bin = if args.arith == crate::sim::Arith::Fixed {
+                BENCH_FIXED_BIN
+            } else {
+                BENCH_BIN
+            };
+            (dir.join(bin), dir.join(board.node_bin))
         }
     };
     let report = run_qemu_bench_on(&elf, board.bench_machine)?;
@@ -413,7 +420,9 @@ pub(crate) fn bench_qemu(args: &BenchArgs) -> Result<String, BenchError> {
         "{} ({}, -icount shift=0), {} math: {}: \
          {:.1} instructions per particle-step",
         args.target.name(),
-        if m0 {
+        if m0 && args.arith == crate::sim::Arith::Fixed {
+            "Cortex-M0 code, thumbv6m fixed point, on mps2-an385"
+        } else if m0 {
             "Cortex-M0 code, thumbv6m soft float, on mps2-an385"
         } else {
             "Cortex-M4F"

@@ -115,6 +115,11 @@ pub struct EvalArgs {
     /// the report seeds 1001–1200).
     #[arg(long, value_name = "NAME", default_value = ACCURACY_BLOCK)]
     pub block: String,
+    /// The filter's arithmetic: float, or fixed (fixed-point lanes, run
+    /// on the core in-process, `direct`: the wire does not carry the
+    /// arithmetic yet; `direct` and `sil` compute the same bits for float).
+    #[arg(long, value_enum, default_value = "float")]
+    pub arith: crate::sim::Arith,
 }
 
 impl Default for EvalArgs {
@@ -131,6 +136,7 @@ impl Default for EvalArgs {
             quiet: false,
             markdown: None,
             block: ACCURACY_BLOCK.to_string(),
+            arith: crate::sim::Arith::Float,
         }
     }
 }
@@ -162,6 +168,10 @@ pub fn command_line(args: &EvalArgs, scenarios: &[&Scenario], jobs: usize) -> St
         names.join(","),
         args.out.display()
     );
+    if args.arith != crate::sim::Arith::Float {
+        s.push_str(" --arith ");
+        s.push_str(args.arith.name());
+    }
     if args.quiet {
         s.push_str(" --quiet");
     }

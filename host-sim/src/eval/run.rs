@@ -79,7 +79,20 @@ impl RunResult {
 /// Runs one scenario for one seed.
 pub fn run_one(args: &EvalArgs, sc: &'static Scenario, seed: u64) -> Result<RunResult, EvalError> {
     let cfg = scenario_config(args, sc, seed);
-    let rec = sim::run(&cfg, &mut |_, _| {}).map_err(|error| EvalError::Run {
+    let rec = match args.arith {
+        sim::Arith::Float => sim::run(&cfg, &mut |_, _| {}),
+        arith => sim::run_with(
+            &cfg,
+            &sim::RunOptions {
+                target: sim::Target::Direct,
+                faults: None,
+                arith,
+            },
+            &mut |_, _| {},
+        )
+        .map(|o| o.record),
+    }
+    .map_err(|error| EvalError::Run {
         scenario: sc.name,
         seed,
         error,

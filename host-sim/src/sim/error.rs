@@ -38,6 +38,14 @@ pub enum SimError {
     },
     /// A step was asked for before the firmware was started.
     NotStarted,
+    /// This arithmetic runs only on `--target direct` (the wire does not
+    /// carry it yet).
+    ArithNeedsDirect {
+        /// The arithmetic asked for.
+        arith: &'static str,
+        /// The target asked for.
+        target: &'static str,
+    },
     /// A replayed step gave no output where the original run got one.
     ReplayDiverged(u32),
     /// The simulation thread could not be started.
@@ -73,6 +81,10 @@ impl fmt::Display for SimError {
             }
             SimError::Step { seq, error } => write!(f, "{FAILED}: step {seq}: {error:?}"),
             SimError::NotStarted => write!(f, "{FAILED}: not started"),
+            SimError::ArithNeedsDirect { arith, target } => write!(
+                f,
+                "{REFUSED}: --arith {arith} runs on --target direct only, not {target}"
+            ),
             SimError::ReplayDiverged(seq) => write!(
                 f,
                 "{FAILED}: step {seq}: the original run got an output, the replay none"

@@ -8,6 +8,7 @@ use crate::link::{Client, FirmwareLinkStats, LinkFaults, LinkReport, StepResult}
 use crate::record::ParticleSnapshot;
 use firmware::app::{App, AppConfig};
 use firmware::driver::Plan;
+use firmware::filter::{Arith, Float};
 use firmware::hil::step_app;
 use firmware::map::{Bounds, Landmark};
 use hil_protocol::StepInput;
@@ -33,12 +34,12 @@ pub(super) trait Firmware {
 
 use crate::link::transport::host_clock_ns;
 
-/// The core called directly.
-pub(super) struct Direct<const N: usize> {
-    pub(super) app: Option<Box<App<N, LANDMARK_CAPACITY, MAX_PLAN>>>,
+/// The core called directly, its filter in the arithmetic `A`.
+pub(super) struct Direct<const N: usize, A: Arith = Float> {
+    pub(super) app: Option<Box<App<N, LANDMARK_CAPACITY, MAX_PLAN, A>>>,
 }
 
-impl<const N: usize> Firmware for Direct<N> {
+impl<const N: usize, A: Arith> Firmware for Direct<N, A> {
     fn start(
         &mut self,
         cfg: &AppConfig,
@@ -73,9 +74,9 @@ impl<const N: usize> Firmware for Direct<N> {
             let f = app.filter();
             ParticleSnapshot {
                 step: seq,
-                x: f.xs().to_vec(),
-                y: f.ys().to_vec(),
-                theta: f.thetas().to_vec(),
+                x: f.xs().iter().map(|v| A::pos_f32(*v)).collect(),
+                y: f.ys().iter().map(|v| A::pos_f32(*v)).collect(),
+                theta: f.thetas().iter().map(|v| A::angle_f32(*v)).collect(),
                 log_w: f.log_weights().to_vec(),
             }
         }))
