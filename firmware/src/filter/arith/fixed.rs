@@ -422,7 +422,7 @@ const fn atan_table() -> [u32; CORDIC_STEPS] {
 }
 
 /// The direction of `(dx, dy)` as a binary angle, by CORDIC vectoring:
-/// a quarter-turn into the right half-plane, then [`CORDIC_STEPS`]
+/// a quarter-turn into the right half-plane, then 13
 /// shift-and-add rotations driving `dy` to 0 (no multiply, no division;
 /// `|dx|, |dy| < 2²⁹`). `(0, 0)` gives 0.
 #[inline(always)]
