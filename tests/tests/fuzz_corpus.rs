@@ -13,7 +13,8 @@ use firmware::hal::Detection;
 use firmware::hil::{fuzz, wire_config};
 use firmware::map::Class;
 use hil_protocol::{
-    encode_host, HostMsg, StepInput, WireDetection, WirePlanHeader, MAX_FRAME_LEN, PROTOCOL_VERSION,
+    checksum, decode_frame, encode_host, Error, HostMsg, StepInput, WireDetection, WirePlanHeader,
+    CRC_LEN, MAX_FRAME_LEN, PROTOCOL_VERSION,
 };
 use robot_drivers::sensor::frame::encode_frame;
 use std::path::PathBuf;
@@ -107,16 +108,59 @@ fn postcard_body(frame: &[u8]) -> Vec<u8> {
 }
 
 fn cobs_decode(enc: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < enc.len() {
-        let code = enc[i] as usize;
-        out.extend(&enc[i + 1..(i + code).min(enc.len())]);
-        i += code;
-        if code < 0xff && i < enc.len() {
-            out.push(0);
-        }
+    cobs::decode_vec(enc).expect("a frame we encoded")
+}
+
+/// The byte stream a frame target's input holds: `hil_node`'s first byte
+/// is its chunk size; `host_frames` is all stream.
+fn stream_start(target: &str) -> Option<usize> {
+    match target {
+        "hil_node" => Some(1),
+        "host_frames" => Some(0),
+        _ => None,
     }
+}
+
+/// The frames of another protocol version in a frame target's input: the
+/// `(start, end)` of each piece between delimiters that passes its CRC
+/// but carries another version byte. Such a frame only reaches the
+/// node's version refusal, so a corpus of them tests nothing else.
+fn stale_frames(target: &str, bytes: &[u8]) -> Vec<(usize, usize)> {
+    let Some(start) = stream_start(target) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    let mut from = start.min(bytes.len());
+    for piece in bytes[from..].split(|&b| b == 0) {
+        let end = from + piece.len();
+        if !piece.is_empty() && piece.len() <= MAX_FRAME_LEN {
+            let mut copy = piece.to_vec();
+            if let Err(Error::Version { .. }) = decode_frame::<HostMsg>(&mut copy) {
+                out.push((from, end));
+            }
+        }
+        from = end + 1;
+    }
+    out
+}
+
+/// `bytes` with every stale frame rewritten at [`PROTOCOL_VERSION`]: the
+/// version byte replaced and the CRC recomputed (the body is kept as it
+/// is, so it decodes where the layout did not change).
+fn upgraded(target: &str, bytes: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    for (start, end) in stale_frames(target, bytes) {
+        out.extend(&bytes[at..start]);
+        let mut raw = cobs::decode_vec(&bytes[start..end]).expect("it passed its CRC");
+        raw[0] = PROTOCOL_VERSION;
+        let body = raw.len() - CRC_LEN;
+        let crc = checksum(&raw[..body]);
+        raw[body..].copy_from_slice(&crc.to_le_bytes());
+        out.extend(cobs::encode_vec(&raw));
+        at = end;
+    }
+    out.extend(&bytes[at..]);
     out
 }
 
@@ -132,6 +176,34 @@ fn the_seeds_exercise_each_target() {
             std::fs::write(dir.join(format!("seed-{i:02}")), &bytes).expect("write seed");
         }
     }
+    // A `Hello` of the last version, refused: the one stale frame the
+    // corpus keeps on purpose (`version-*`).
+    let old = old_version(&frame(&HostMsg::Hello {
+        protocol_version: PROTOCOL_VERSION - 1,
+    }));
+    let mut stream = vec![255u8];
+    stream.extend(&old);
+    for (target, bytes) in [("host_frames", &old), ("hil_node", &stream)] {
+        assert_eq!(stale_frames(target, bytes).len(), 1);
+        let entry = TARGETS.iter().find(|t| t.0 == target).expect("a target").1;
+        entry(bytes);
+        if write {
+            std::fs::write(corpus_dir(target).join("version-refused"), bytes).expect("write seed");
+        }
+    }
+}
+
+/// `frame` (a whole frame, delimiter included) at the previous protocol
+/// version: the version byte lowered and the CRC recomputed.
+fn old_version(frame: &[u8]) -> Vec<u8> {
+    let mut raw = cobs_decode(&frame[..frame.len() - 1]);
+    raw[0] = PROTOCOL_VERSION - 1;
+    let body = raw.len() - CRC_LEN;
+    let crc = checksum(&raw[..body]);
+    raw[body..].copy_from_slice(&crc.to_le_bytes());
+    let mut out = cobs::encode_vec(&raw);
+    out.push(0);
+    out
 }
 
 #[test]
@@ -153,4 +225,58 @@ fn every_corpus_file_passes_its_target() {
         total += files.len();
     }
     assert!(total >= TARGETS.len());
+}
+
+/// The frame targets' corpus speaks today's protocol: a file holding a
+/// frame that passes its CRC at another version (the corpus of the last
+/// version, after a bump) fails here, naming the fix:
+/// `FUZZ_UPGRADE_CORPUS=1 cargo test -p tests --test fuzz_corpus` rewrites
+/// each such frame's version byte and CRC in place (then rerun the
+/// campaign, which re-minimises). The one seed that tests the refusal
+/// itself is named `version-*`.
+#[test]
+fn the_corpus_speaks_the_current_protocol_version() {
+    let upgrade = std::env::var_os("FUZZ_UPGRADE_CORPUS").is_some();
+    let mut stale = Vec::new();
+    for target in ["hil_node", "host_frames"] {
+        for e in std::fs::read_dir(corpus_dir(target)).expect("corpus dir") {
+            let path = e.expect("dir entry").path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with("version-") {
+                continue;
+            }
+            let bytes = std::fs::read(&path).expect("corpus file");
+            if stale_frames(target, &bytes).is_empty() {
+                continue;
+            }
+            if upgrade {
+                std::fs::write(&path, upgraded(target, &bytes)).expect("rewrite");
+            } else {
+                stale.push(path.display().to_string());
+            }
+        }
+    }
+    assert!(
+        stale.is_empty(),
+        "{} corpus files hold frames of another protocol version than {PROTOCOL_VERSION} \
+         (rewrite them: FUZZ_UPGRADE_CORPUS=1 cargo test -p tests --test fuzz_corpus): {:?}",
+        stale.len(),
+        &stale[..stale.len().min(5)]
+    );
+}
+
+#[test]
+fn a_stale_frame_is_found_and_upgraded() {
+    let current = frame(&HostMsg::GetStats);
+    let mut old = vec![3u8];
+    old.extend(old_version(&current));
+    old.extend(&current);
+    assert_eq!(stale_frames("hil_node", &old).len(), 1);
+    assert!(stale_frames("hil_node", &current).is_empty());
+    let new = upgraded("hil_node", &old);
+    assert!(stale_frames("hil_node", &new).is_empty());
+    let mut expected = vec![3u8];
+    expected.extend(&current);
+    expected.extend(&current);
+    assert_eq!(new, expected);
 }
