@@ -7,7 +7,9 @@
 //! panic. Behind the `fuzz` feature: no board links it.
 //!
 //! - [`hil_node`]: bytes, in chunks the first byte chooses, into a
-//!   configured [`HilNode`]; every answer must be a well-formed frame.
+//!   configured [`HilNode`]; every answer must be a well-formed frame
+//!   (the fuzz target sets the node up once, [`configured_node`], and
+//!   feeds a clone of it per input, [`hil_node_from`]).
 //! - [`host_frames`]: bytes into the frame accumulator the node decodes
 //!   with; every message decoded must encode again and decode to itself.
 //! - [`config`]: bytes as the postcard body of a [`WireConfig`]; whatever
@@ -113,16 +115,31 @@ fn default_config() -> WireConfig {
     })
 }
 
+/// The node [`hil_node`] feeds: configured (16 particles), a four-landmark
+/// map, an idle plan, reset, ready to step.
+pub fn configured_node() -> FuzzNode {
+    let mut node = FuzzNode::new();
+    set_up(&mut node, default_config(), &mut AnswerCheck::default());
+    node
+}
+
 /// Arbitrary bytes, in chunks of the first byte's size, into a configured
 /// node: it must not panic, and every answer must decode.
+///
+/// The same as [`hil_node_from`] a fresh [`configured_node`].
 pub fn hil_node(data: &[u8]) {
+    hil_node_from(&configured_node(), data);
+}
+
+/// [`hil_node`] on a clone of `base` (a [`configured_node`]): what the
+/// fuzz target calls, setting the node up once rather than per input.
+pub fn hil_node_from(base: &FuzzNode, data: &[u8]) {
     let Some((&chunk, bytes)) = data.split_first() else {
         return;
     };
     let chunk = usize::from(chunk).max(1);
-    let mut node = FuzzNode::new();
+    let mut node = base.clone();
     let mut out = AnswerCheck::default();
-    set_up(&mut node, default_config(), &mut out);
     for piece in bytes.chunks(chunk) {
         let Ok(()) = node.receive(piece, &mut out);
     }

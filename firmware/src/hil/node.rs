@@ -58,12 +58,17 @@ impl Batch {
 
 /// The HIL node: an [`App`] of `N` particles, `L` landmarks and `W` plan
 /// entries, driven by host frames.
+///
+/// A clone is the node in the same state, a partial frame included (the
+/// fuzz campaign sets one node up and clones it for every input).
+#[derive(Clone)]
 pub struct HilNode<const N: usize, const L: usize, const W: usize> {
     rx: FrameAccumulator<MAX_FRAME_LEN>,
     node: Node<N, L, W>,
 }
 
 /// Everything of the node but its receiver: what handles a message.
+#[derive(Clone)]
 struct Node<const N: usize, const L: usize, const W: usize> {
     app: App<N, L, W>,
     tx: [u8; MAX_FRAME_LEN],
