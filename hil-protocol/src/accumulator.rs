@@ -40,7 +40,8 @@
 //! ```
 
 use crate::error::Error;
-use crate::frame::decode_frame;
+use crate::frame::{decode_frame, decode_host_into};
+use crate::host::HostMsg;
 use serde::de::DeserializeOwned;
 
 /// The result of [`FrameAccumulator::feed`].
@@ -128,6 +129,29 @@ impl<const N: usize> FrameAccumulator<N> {
             },
             Next::Frame(len, remaining) => match decode_frame::<T>(&mut self.buf[..len]) {
                 Ok(msg) => FeedResult::Success { msg, remaining },
+                Err(error) => FeedResult::Error { error, remaining },
+            },
+        }
+    }
+
+    /// [`Self::feed`] for a [`HostMsg`], decoded into `slot` with
+    /// [`decode_host_into`] (the large payloads written in place, no copy
+    /// of the message on the stack): `Success` means `slot` holds the
+    /// frame's message; after `Error` it holds some message, partly
+    /// overwritten. The firmware's receiver.
+    pub fn feed_host_into<'a>(
+        &mut self,
+        input: &'a [u8],
+        slot: &mut HostMsg,
+    ) -> FeedResult<'a, ()> {
+        match self.next_frame(input) {
+            Next::Incomplete => FeedResult::Consumed,
+            Next::Overflowed(remaining) => FeedResult::Error {
+                error: Error::FrameTooLong,
+                remaining,
+            },
+            Next::Frame(len, remaining) => match decode_host_into(&mut self.buf[..len], slot) {
+                Ok(()) => FeedResult::Success { msg: (), remaining },
                 Err(error) => FeedResult::Error { error, remaining },
             },
         }

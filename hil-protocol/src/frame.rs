@@ -181,6 +181,27 @@ pub fn decode_host(frame: &mut [u8]) -> Result<HostMsg> {
     decode_frame(frame)
 }
 
+/// Decodes one complete frame holding a [`HostMsg`] into `slot`, as
+/// [`decode_host`] does but writing the large payloads (a step's
+/// detections, a batch of landmarks, waypoints or segments) in place
+/// rather than building the message on the stack and returning it by
+/// value ([`crate::in_place`]). The same checks, the same message, the
+/// same errors; on an error `slot` holds some message, partly
+/// overwritten.
+///
+/// ```
+/// use hil_protocol::{decode_host_into, encode_host, HostMsg, MAX_FRAME_LEN};
+/// let mut buf = [0u8; MAX_FRAME_LEN];
+/// let n = encode_host(&HostMsg::RequestParticles { seq: 9 }, &mut buf).unwrap();
+/// let mut slot = HostMsg::Reset;
+/// decode_host_into(&mut buf[..n], &mut slot).unwrap();
+/// assert_eq!(slot, HostMsg::RequestParticles { seq: 9 });
+/// ```
+pub fn decode_host_into(frame: &mut [u8], slot: &mut HostMsg) -> Result<()> {
+    let body = frame_body(frame)?;
+    crate::in_place::decode_host_body_into(body, slot)
+}
+
 /// Decodes one complete frame holding a [`DeviceMsg`] (see
 /// [`decode_frame`]).
 pub fn decode_device(frame: &mut [u8]) -> Result<DeviceMsg> {

@@ -62,6 +62,9 @@
 //! - [`frame`]: the frame layout, [`encode_host`], [`encode_device`],
 //!   [`decode_frame`] and the size bounds.
 //! - [`accumulator`]: [`FrameAccumulator`], the streaming receiver.
+//! - [`in_place`]: decoding a [`HostMsg`] into a slot, without a copy of
+//!   it on the stack ([`decode_host_into`],
+//!   [`FrameAccumulator::feed_host_into`]).
 //! - [`error`]: [`Error`] and [`Result`].
 //! - [`size`]: the worst-case encoded sizes the bounds are built from.
 #![cfg_attr(not(test), no_std)]
@@ -74,6 +77,7 @@ pub mod device;
 pub mod error;
 pub mod frame;
 pub mod host;
+pub mod in_place;
 pub mod size;
 
 pub use accumulator::{FeedResult, FrameAccumulator};
@@ -82,8 +86,9 @@ pub use device::PARTICLES_PER_CHUNK;
 pub use device::{DeviceMsg, ErrorCode, LinkStats, StepOutput};
 pub use error::{Error, Result};
 pub use frame::{
-    checksum, decode_device, decode_frame, decode_host, encode_device, encode_frame, encode_host,
-    CRC_LEN, HEADER_LEN, MAX_DEVICE_FRAME_LEN, MAX_FRAME_LEN, MAX_HOST_FRAME_LEN, PROTOCOL_VERSION,
+    checksum, decode_device, decode_frame, decode_host, decode_host_into, encode_device,
+    encode_frame, encode_host, CRC_LEN, HEADER_LEN, MAX_DEVICE_FRAME_LEN, MAX_FRAME_LEN,
+    MAX_HOST_FRAME_LEN, PROTOCOL_VERSION,
 };
 pub use host::{
     HostMsg, StepInput, WireDetection, WireLandmark, WirePlanHeader, WireSegment,

@@ -6,7 +6,9 @@
 //! - a corrupted frame is never accepted as a message that was not sent
 //!   (the CRC rejects it);
 //! - after any garbage, a delimiter and a valid frame, the frame is
-//!   recovered.
+//!   recovered;
+//! - decoding into a slot (`decode_host_into`, `feed_host_into`) gives the
+//!   message and the error decoding by value gives, for every body.
 
 // Helpers outside #[test] fns unwrap too: a test fails by panicking.
 #![allow(clippy::unwrap_used)]
@@ -236,6 +238,33 @@ fn frame<T: serde::Serialize>(msg: &T) -> Vec<u8> {
     buf[..n].to_vec()
 }
 
+/// A frame around any body: version byte and CRC valid, so the body
+/// reaches the message decoder whatever it holds.
+fn frame_of_body(body: &[u8]) -> Vec<u8> {
+    let mut raw = vec![PROTOCOL_VERSION];
+    raw.extend_from_slice(body);
+    let crc = checksum(&raw);
+    raw.extend_from_slice(&crc.to_le_bytes());
+    let mut out = vec![0u8; cobs::max_encoding_length(raw.len()) + 1];
+    let n = cobs::encode(&raw, &mut out);
+    out.truncate(n);
+    out.push(0);
+    out
+}
+
+/// Both decoders on one frame: the same message (by its encoding) or the
+/// same error, whatever the slot held before.
+fn decoders_agree(frame: &[u8], slot: &mut HostMsg) -> core::result::Result<(), TestCaseError> {
+    let by_value = decode_host(&mut frame.to_vec());
+    let in_place = decode_host_into(&mut frame.to_vec(), slot);
+    match (by_value, in_place) {
+        (Ok(m), Ok(())) => prop_assert_eq!(body(&m), body(slot)),
+        (Err(a), Err(b)) => prop_assert_eq!(a, b),
+        (a, b) => prop_assert!(false, "by value {:?}, in place {:?}", a, b),
+    }
+    Ok(())
+}
+
 /// One way a link can damage a stream.
 #[derive(Clone, Debug)]
 enum Mutation {
@@ -385,5 +414,66 @@ proptest! {
         for r in feed_all::<HostMsg>(&f, f.len()) {
             prop_assert!(r.is_err(), "a flipped frame decoded: {:?}", r);
         }
+    }
+
+    #[test]
+    fn decoding_into_a_slot_gives_the_message(msg in host_msg(), before in host_msg()) {
+        let mut slot = before;
+        decode_host_into(&mut frame(&msg), &mut slot).unwrap();
+        prop_assert_eq!(body(&slot), body(&msg));
+    }
+
+    /// Bodies the CRC lets through: a message's, damaged (cut short, a bit
+    /// flipped, a byte inserted: a batch over capacity, an unknown tag, a
+    /// bad option byte, trailing bytes), and random bytes.
+    #[test]
+    fn decoding_into_a_slot_agrees_with_decoding_by_value(
+        msg in host_msg(),
+        mutations in vec(mutation(), 0..3),
+        noise in vec(any::<u8>(), 0..64),
+        before in host_msg(),
+    ) {
+        let mut damaged = body(&msg);
+        for m in &mutations {
+            apply(&mut damaged, m);
+        }
+        let mut slot = before.clone();
+        decoders_agree(&frame_of_body(&damaged), &mut slot)?;
+        let mut slot = before;
+        decoders_agree(&frame_of_body(&noise), &mut slot)?;
+    }
+
+    #[test]
+    fn feeding_into_a_slot_agrees_with_feeding_by_value(
+        msgs in vec(host_msg(), 1..4),
+        mutations in vec(mutation(), 0..4),
+        chunk in 1usize..700,
+    ) {
+        let mut stream: Vec<u8> = msgs.iter().flat_map(frame).collect();
+        for m in &mutations {
+            apply(&mut stream, m);
+        }
+        let by_value = feed_all::<HostMsg>(&stream, chunk);
+        let mut acc = FrameAccumulator::<MAX_FRAME_LEN>::new();
+        let mut slot = HostMsg::Reset;
+        let mut in_place = Vec::new();
+        for piece in stream.chunks(chunk) {
+            let mut window = piece;
+            loop {
+                window = match acc.feed_host_into(window, &mut slot) {
+                    FeedResult::Consumed => break,
+                    FeedResult::Success { remaining, .. } => {
+                        in_place.push(Ok(body(&slot)));
+                        remaining
+                    }
+                    FeedResult::Error { error, remaining } => {
+                        in_place.push(Err(error));
+                        remaining
+                    }
+                };
+            }
+        }
+        let by_value: Vec<_> = by_value.into_iter().map(|r| r.map(|m| body(&m))).collect();
+        prop_assert_eq!(by_value, in_place);
     }
 }

@@ -121,10 +121,13 @@ fn stream_start(target: &str) -> Option<usize> {
     }
 }
 
-/// The frames of another protocol version in a frame target's input: the
-/// `(start, end)` of each piece between delimiters that passes its CRC
-/// but carries another version byte. Such a frame only reaches the
-/// node's version refusal, so a corpus of them tests nothing else.
+/// The frames of an earlier protocol version in a frame target's input:
+/// the `(start, end)` of each piece between delimiters that passes its
+/// CRC but carries a version byte below [`PROTOCOL_VERSION`] (what the
+/// corpus of the last version holds after a bump). Such a frame only
+/// reaches the node's version refusal, so a corpus of them tests nothing
+/// else. (The refusal's own seed speaks a version from the future, 255,
+/// which stays refused.)
 fn stale_frames(target: &str, bytes: &[u8]) -> Vec<(usize, usize)> {
     let Some(start) = stream_start(target) else {
         return Vec::new();
@@ -135,8 +138,10 @@ fn stale_frames(target: &str, bytes: &[u8]) -> Vec<(usize, usize)> {
         let end = from + piece.len();
         if !piece.is_empty() && piece.len() <= MAX_FRAME_LEN {
             let mut copy = piece.to_vec();
-            if let Err(Error::Version { .. }) = decode_frame::<HostMsg>(&mut copy) {
-                out.push((from, end));
+            if let Err(Error::Version { got }) = decode_frame::<HostMsg>(&mut copy) {
+                if got < PROTOCOL_VERSION {
+                    out.push((from, end));
+                }
             }
         }
         from = end + 1;
@@ -176,15 +181,17 @@ fn the_seeds_exercise_each_target() {
             std::fs::write(dir.join(format!("seed-{i:02}")), &bytes).expect("write seed");
         }
     }
-    // A `Hello` of the last version, refused: the one stale frame the
-    // corpus keeps on purpose (`version-*`).
-    let old = old_version(&frame(&HostMsg::Hello {
-        protocol_version: PROTOCOL_VERSION - 1,
-    }));
+    // A `Hello` in a frame of a version from the future: refused.
+    let future = at_version(
+        &frame(&HostMsg::Hello {
+            protocol_version: 255,
+        }),
+        255,
+    );
     let mut stream = vec![255u8];
-    stream.extend(&old);
-    for (target, bytes) in [("host_frames", &old), ("hil_node", &stream)] {
-        assert_eq!(stale_frames(target, bytes).len(), 1);
+    stream.extend(&future);
+    for (target, bytes) in [("host_frames", &future), ("hil_node", &stream)] {
+        assert!(stale_frames(target, bytes).is_empty());
         let entry = TARGETS.iter().find(|t| t.0 == target).expect("a target").1;
         entry(bytes);
         if write {
@@ -193,11 +200,11 @@ fn the_seeds_exercise_each_target() {
     }
 }
 
-/// `frame` (a whole frame, delimiter included) at the previous protocol
-/// version: the version byte lowered and the CRC recomputed.
-fn old_version(frame: &[u8]) -> Vec<u8> {
+/// `frame` (a whole frame, delimiter included) at protocol version
+/// `version`: the version byte replaced and the CRC recomputed.
+fn at_version(frame: &[u8], version: u8) -> Vec<u8> {
     let mut raw = cobs_decode(&frame[..frame.len() - 1]);
-    raw[0] = PROTOCOL_VERSION - 1;
+    raw[0] = version;
     let body = raw.len() - CRC_LEN;
     let crc = checksum(&raw[..body]);
     raw[body..].copy_from_slice(&crc.to_le_bytes());
@@ -233,7 +240,7 @@ fn every_corpus_file_passes_its_target() {
 /// `FUZZ_UPGRADE_CORPUS=1 cargo test -p tests --test fuzz_corpus` rewrites
 /// each such frame's version byte and CRC in place (then rerun the
 /// campaign, which re-minimises). The one seed that tests the refusal
-/// itself is named `version-*`.
+/// itself speaks a version from the future (255), not an earlier one.
 #[test]
 fn the_corpus_speaks_the_current_protocol_version() {
     let upgrade = std::env::var_os("FUZZ_UPGRADE_CORPUS").is_some();
@@ -241,10 +248,6 @@ fn the_corpus_speaks_the_current_protocol_version() {
     for target in ["hil_node", "host_frames"] {
         for e in std::fs::read_dir(corpus_dir(target)).expect("corpus dir") {
             let path = e.expect("dir entry").path();
-            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            if name.starts_with("version-") {
-                continue;
-            }
             let bytes = std::fs::read(&path).expect("corpus file");
             if stale_frames(target, &bytes).is_empty() {
                 continue;
@@ -258,7 +261,7 @@ fn the_corpus_speaks_the_current_protocol_version() {
     }
     assert!(
         stale.is_empty(),
-        "{} corpus files hold frames of another protocol version than {PROTOCOL_VERSION} \
+        "{} corpus files hold frames of an earlier protocol version than {PROTOCOL_VERSION} \
          (rewrite them: FUZZ_UPGRADE_CORPUS=1 cargo test -p tests --test fuzz_corpus): {:?}",
         stale.len(),
         &stale[..stale.len().min(5)]
@@ -269,7 +272,7 @@ fn the_corpus_speaks_the_current_protocol_version() {
 fn a_stale_frame_is_found_and_upgraded() {
     let current = frame(&HostMsg::GetStats);
     let mut old = vec![3u8];
-    old.extend(old_version(&current));
+    old.extend(at_version(&current, PROTOCOL_VERSION - 1));
     old.extend(&current);
     assert_eq!(stale_frames("hil_node", &old).len(), 1);
     assert!(stale_frames("hil_node", &current).is_empty());

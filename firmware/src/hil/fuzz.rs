@@ -11,7 +11,9 @@
 //!   (the fuzz target sets the node up once, [`configured_node`], and
 //!   feeds a clone of it per input, [`hil_node_from`]).
 //! - [`host_frames`]: bytes into the frame accumulator the node decodes
-//!   with; every message decoded must encode again and decode to itself.
+//!   with; every message decoded must encode again and decode to itself,
+//!   and decoding into a slot (the node's decoder) must agree with
+//!   decoding by value, message for message and error for error.
 //! - [`config`]: bytes as the postcard body of a [`WireConfig`]; whatever
 //!   decodes and passes [`AppConfig::validate`] must configure a node that
 //!   then sets up and steps without panicking and answers in frames.
@@ -146,34 +148,77 @@ pub fn hil_node_from(base: &FuzzNode, data: &[u8]) {
 }
 
 /// Arbitrary bytes into the node's frame accumulator: every message that
-/// decodes must encode again and decode from that to itself.
+/// decodes must encode again and decode from that to itself, and the
+/// decoder the node uses (into a slot, [`FrameAccumulator::feed_host_into`])
+/// must give what decoding by value gives, message or error.
 pub fn host_frames(data: &[u8]) {
     let mut rx = FrameAccumulator::<MAX_FRAME_LEN>::new();
+    let mut rx_into = FrameAccumulator::<MAX_FRAME_LEN>::new();
+    let mut slot = HostMsg::Reset;
     let mut window = data;
     loop {
-        window = match rx.feed::<HostMsg>(window) {
-            FeedResult::Consumed => break,
-            FeedResult::Success { msg, remaining } => {
-                let mut buf = [0u8; MAX_FRAME_LEN];
-                let n = match encode_host(&msg, &mut buf) {
-                    Ok(n) => n,
-                    Err(e) => panic!("a decoded message does not encode: {e:?}"),
-                };
-                match decode_host(&mut buf[..n]) {
-                    // NaN floats compare unequal: compare the encodings.
-                    Ok(again) => {
-                        let mut buf2 = [0u8; MAX_FRAME_LEN];
-                        let m = encode_host(&again, &mut buf2).unwrap_or(0);
-                        let mut buf1 = [0u8; MAX_FRAME_LEN];
-                        let k = encode_host(&msg, &mut buf1).unwrap_or(0);
-                        assert_eq!(buf1[..k], buf2[..m], "the round trip changed the message");
-                    }
-                    Err(e) => panic!("a re-encoded message does not decode: {e:?}"),
-                }
+        let by_value = rx.feed::<HostMsg>(window);
+        let in_place = rx_into.feed_host_into(window, &mut slot);
+        window = match (by_value, in_place) {
+            (FeedResult::Consumed, FeedResult::Consumed) => break,
+            (
+                FeedResult::Success { msg, remaining },
+                FeedResult::Success {
+                    remaining: after, ..
+                },
+            ) => {
+                assert_eq!(
+                    remaining.len(),
+                    after.len(),
+                    "the decoders split differently"
+                );
+                assert_eq!(
+                    encoded(&msg),
+                    encoded(&slot),
+                    "decoding into a slot gave another message"
+                );
+                round_trip(&msg);
                 remaining
             }
-            FeedResult::Error { remaining, .. } => remaining,
+            (
+                FeedResult::Error { error, remaining },
+                FeedResult::Error {
+                    error: other,
+                    remaining: after,
+                },
+            ) => {
+                assert_eq!(
+                    remaining.len(),
+                    after.len(),
+                    "the decoders split differently"
+                );
+                assert_eq!(error, other, "the decoders refuse differently");
+                remaining
+            }
+            (a, b) => panic!("by value {a:?}, into a slot {b:?}"),
         };
+    }
+}
+
+/// A message's frame (NaN floats compare unequal: compare encodings).
+fn encoded(msg: &HostMsg) -> ([u8; MAX_FRAME_LEN], usize) {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    match encode_host(msg, &mut buf) {
+        Ok(n) => (buf, n),
+        Err(e) => panic!("a decoded message does not encode: {e:?}"),
+    }
+}
+
+/// A decoded message encodes again and decodes from that to itself.
+fn round_trip(msg: &HostMsg) {
+    let (mut buf, n) = encoded(msg);
+    match decode_host(&mut buf[..n]) {
+        Ok(again) => {
+            let (a, m) = encoded(&again);
+            let (b, k) = encoded(msg);
+            assert_eq!(a[..m], b[..k], "the round trip changed the message");
+        }
+        Err(e) => panic!("a re-encoded message does not decode: {e:?}"),
     }
 }
 

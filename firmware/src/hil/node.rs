@@ -64,6 +64,10 @@ impl Batch {
 #[derive(Clone)]
 pub struct HilNode<const N: usize, const L: usize, const W: usize> {
     rx: FrameAccumulator<MAX_FRAME_LEN>,
+    /// The message being handled: each frame is decoded into it in place
+    /// ([`FrameAccumulator::feed_host_into`]), so no copy of an 800-byte
+    /// `HostMsg` is built on the stack.
+    msg: HostMsg,
     node: Node<N, L, W>,
 }
 
@@ -105,6 +109,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     pub fn new() -> Self {
         HilNode {
             rx: FrameAccumulator::new(),
+            msg: HostMsg::Reset,
             node: Node::new(),
         }
     }
@@ -176,12 +181,12 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     ) -> Result<(), Wr::Error> {
         let mut window = bytes;
         while !window.is_empty() {
-            window = match self.rx.feed::<HostMsg>(window) {
+            window = match self.rx.feed_host_into(window, &mut self.msg) {
                 FeedResult::Consumed => break,
-                FeedResult::Success { msg, remaining } => {
+                FeedResult::Success { remaining, .. } => {
                     let stats = &mut self.node.stats;
                     stats.frames_ok = stats.frames_ok.wrapping_add(1);
-                    self.node.handle(&msg, out)?;
+                    self.node.handle(&self.msg, out)?;
                     remaining
                 }
                 FeedResult::Error { error, remaining } => {
