@@ -161,6 +161,12 @@ impl FieldOfView {
         }
     }
 
+    /// Whether the view is all round (every direction is in view).
+    #[inline]
+    pub fn is_all_round(&self) -> bool {
+        self.all_round
+    }
+
     /// Whether a bearing is in view ([`in_view`]).
     #[inline]
     pub fn contains(&self, bearing: f32) -> bool {

@@ -347,7 +347,6 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 }
             }
             Target::Class(class) => {
-                best.fill(f32::NEG_INFINITY);
                 let bound =
                     bound.get_or_insert_with(|| BlockBound::new(xs, ys, ts, &pass.prune, map));
                 // Skips only landmarks that cannot change the term for any
@@ -362,50 +361,184 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 } else {
                     lms.len()
                 };
-                for c in 0..n {
+                // The landmarks scored, in map order: position and class term.
+                let scored = |c: usize| {
                     let j = if bound.is_some() {
-                        usize::from(cands[c])
+                        usize::from(*cands.get(c)?)
                     } else {
                         c
                     };
-                    let Some(lm) = lms.get(j) else { continue };
+                    let lm = lms.get(j)?;
                     let class_ll = if lm.class == class {
                         0.0
                     } else if pass.other_class_ll > f32::NEG_INFINITY {
                         pass.other_class_ll
                     } else {
-                        continue;
+                        return None;
                     };
-                    for k in 0..len {
-                        let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
-                        let ux = cs[k] * cz - sn[k] * sz;
-                        let uy = sn[k] * cz + cs[k] * sz;
-                        let g = innovation_sq(ux, uy, dx, dy);
-                        let seen =
-                            fov.contains_direction(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
-                        let v = if seen {
-                            class_ll - inv2var * g
-                        } else {
-                            f32::NEG_INFINITY
-                        };
-                        best[k] = kernel::max(v, best[k]);
+                    Some(ClassCand {
+                        lx: lm.x,
+                        ly: lm.y,
+                        class_ll,
+                    })
+                };
+                let m = (0..n).filter(|&c| scored(c).is_some()).count();
+                let cc = ClassConsts {
+                    cz,
+                    sz,
+                    fov,
+                    inv2var,
+                    floor,
+                    // None in view: as bad as the worst innovation.
+                    worst: -2.0 * inv2var,
+                };
+                let all_round = fov.is_all_round();
+                let floored = cc.worst <= floor;
+                let mut done = 0;
+                for c in 0..n {
+                    let Some(t) = scored(c) else { continue };
+                    done += 1;
+                    let b = (xs, ys, &*cs, &*sn, &mut *acc, &mut *best);
+                    // `WORST_FLOORED` matters to the last sweep only.
+                    match (all_round, floored, done == 1, done == m) {
+                        (true, true, true, true) => {
+                            class_sweep::<true, true, true, true>(b, t, &cc)
+                        }
+                        (true, false, true, true) => {
+                            class_sweep::<true, false, true, true>(b, t, &cc)
+                        }
+                        (true, _, true, false) => {
+                            class_sweep::<true, false, true, false>(b, t, &cc)
+                        }
+                        (true, true, false, true) => {
+                            class_sweep::<true, true, false, true>(b, t, &cc)
+                        }
+                        (true, false, false, true) => {
+                            class_sweep::<true, false, false, true>(b, t, &cc)
+                        }
+                        (true, _, false, false) => {
+                            class_sweep::<true, false, false, false>(b, t, &cc)
+                        }
+                        (false, true, true, true) => {
+                            class_sweep::<false, true, true, true>(b, t, &cc)
+                        }
+                        (false, false, true, true) => {
+                            class_sweep::<false, false, true, true>(b, t, &cc)
+                        }
+                        (false, _, true, false) => {
+                            class_sweep::<false, false, true, false>(b, t, &cc)
+                        }
+                        (false, true, false, true) => {
+                            class_sweep::<false, true, false, true>(b, t, &cc)
+                        }
+                        (false, false, false, true) => {
+                            class_sweep::<false, false, false, true>(b, t, &cc)
+                        }
+                        (false, _, false, false) => {
+                            class_sweep::<false, false, false, false>(b, t, &cc)
+                        }
                     }
                 }
-                // None in view: as bad as the worst innovation.
-                let worst = -2.0 * inv2var;
-                for k in 0..len {
-                    let b = if best[k] == f32::NEG_INFINITY {
-                        worst
-                    } else {
-                        best[k]
-                    };
-                    acc[k] += kernel::max(b, floor);
+                if m == 0 {
+                    let t = kernel::max(cc.worst, floor);
+                    for a in acc.iter_mut() {
+                        *a += t;
+                    }
                 }
             }
         }
     }
     if let Some(cam) = &pass.camera {
         cam.add(xs, ys, cs, sn, map, acc);
+    }
+}
+
+/// A landmark a class detection is scored against: its position and the
+/// class term (`0` for the detection's own class, `other_class_ll` for
+/// another under confusion).
+#[derive(Clone, Copy)]
+struct ClassCand {
+    lx: f32,
+    ly: f32,
+    class_ll: f32,
+}
+
+/// The constants of one class detection's sweeps.
+struct ClassConsts {
+    /// The detection's bearing unit vector.
+    cz: f32,
+    sz: f32,
+    fov: FieldOfView,
+    inv2var: f32,
+    floor: f32,
+    /// The term when no landmark is in view.
+    worst: f32,
+}
+
+/// One landmark's sweep of a class detection over the block: each
+/// particle's term `class_ll − inv2var · g` (`-inf` out of view) into its
+/// running best, `best = max(term, best)`. The first sweep (`FIRST`)
+/// starts from `-inf` instead of reading `best`; the last (`LAST`) adds
+/// the floored best (`worst` when none is in view) to `acc` instead of
+/// storing it. Landmark by landmark, in map order, this is the exhaustive
+/// "best over the landmarks, then the floor" bit for bit, with no store and
+/// reload of `best` when a detection has one candidate (the common case
+/// once `filter::prune` has pruned), and no view test all round.
+#[inline(always)]
+fn class_sweep<
+    const ALL_ROUND: bool,
+    const WORST_FLOORED: bool,
+    const FIRST: bool,
+    const LAST: bool,
+>(
+    (xs, ys, cs, sn, acc, best): (&[f32], &[f32], &[f32], &[f32], &mut [f32], &mut [f32]),
+    t: ClassCand,
+    k: &ClassConsts,
+) {
+    let len = acc.len();
+    let (xs, ys, cs, sn, best) = (
+        &xs[..len],
+        &ys[..len],
+        &cs[..len],
+        &sn[..len],
+        &mut best[..len],
+    );
+    for i in 0..len {
+        let (dx, dy) = (t.lx - xs[i], t.ly - ys[i]);
+        let ux = cs[i] * k.cz - sn[i] * k.sz;
+        let uy = sn[i] * k.cz + cs[i] * k.sz;
+        let g = innovation_sq(ux, uy, dx, dy);
+        let seen = ALL_ROUND
+            || k.fov
+                .contains_direction(cs[i] * dx + sn[i] * dy, dx * dx + dy * dy);
+        let v = if seen {
+            t.class_ll - k.inv2var * g
+        } else {
+            f32::NEG_INFINITY
+        };
+        if FIRST && LAST && WORST_FLOORED {
+            // `max(v, -inf)`, `-inf` → `worst`, then `max(·, floor)`: with
+            // `worst ≤ floor`, a NaN or `-inf` term gives `floor` either
+            // way, so `max(v, floor)` is the same bits.
+            acc[i] += kernel::max(v, k.floor);
+        } else if FIRST && LAST {
+            // `max(v, -inf)`, then `-inf` → `worst`: `v` unless it is
+            // `-inf` or NaN.
+            let b = if v > f32::NEG_INFINITY { v } else { k.worst };
+            acc[i] += kernel::max(b, k.floor);
+        } else {
+            let prev = if FIRST { f32::NEG_INFINITY } else { best[i] };
+            let b = kernel::max(v, prev);
+            if LAST && WORST_FLOORED {
+                // As above: `-inf` → `worst` changes nothing past the floor.
+                acc[i] += kernel::max(b, k.floor);
+            } else if LAST {
+                let b = if b == f32::NEG_INFINITY { k.worst } else { b };
+                acc[i] += kernel::max(b, k.floor);
+            } else {
+                best[i] = b;
+            }
+        }
     }
 }
 

@@ -202,6 +202,11 @@ pub(super) struct BlockBound<const L: usize> {
     /// `(cos, sin)` of the block's centre heading.
     heading: (f32, f32),
     lms: [Bound; L],
+    /// The landmarks' indices grouped by class, each group in map order
+    /// (a class detection without confusion visits its own group only).
+    order: [u16; L],
+    /// Where each class's group starts in `order` (and the end).
+    start: [u16; Class::COUNT + 1],
 }
 
 impl<const L: usize> BlockBound<L> {
@@ -289,6 +294,8 @@ impl<const L: usize> BlockBound<L> {
         let mut out = BlockBound {
             heading,
             lms: [Bound::KEEP; L],
+            order: [0; L],
+            start: [0; Class::COUNT + 1],
         };
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
@@ -335,6 +342,24 @@ impl<const L: usize> BlockBound<L> {
             }
             any |= bound.same > f32::NEG_INFINITY || bound.other > f32::NEG_INFINITY;
             out.lms[j] = bound;
+        }
+        // Counting sort by class, stable: each group in map order.
+        for lm in map.iter().take(L) {
+            if let Some(n) = out.start.get_mut(usize::from(lm.class.code()) + 1) {
+                *n += 1;
+            }
+        }
+        for c in 0..Class::COUNT {
+            out.start[c + 1] += out.start[c];
+        }
+        let mut next = out.start;
+        for (j, lm) in map.iter().enumerate().take(L) {
+            if let Some(n) = next.get_mut(usize::from(lm.class.code())) {
+                if let Some(o) = out.order.get_mut(usize::from(*n)) {
+                    *o = j as u16;
+                }
+                *n += 1;
+            }
         }
         any.then_some(out)
     }
@@ -384,19 +409,14 @@ impl<const L: usize> BlockBound<L> {
         let mut upper: Vec<f32, L> = Vec::new();
         let other_on = levels.other_class_ll > f32::NEG_INFINITY;
         let mut floor_b = f32::NEG_INFINITY;
-        for (j, lm) in map.iter().enumerate().take(L) {
-            let same = lm.class == class;
-            let class_ll = if same {
-                0.0
-            } else if other_on {
-                levels.other_class_ll
-            } else {
-                continue;
-            };
-            let Some(b) = self.lms.get(j) else { continue };
+        let lms = map.landmarks();
+        // Landmark `j`, of the detection's class (`same`) or not, whose
+        // class term is `class_ll`.
+        let mut visit = |j: usize, same: bool, class_ll: f32| {
+            let Some(b) = self.lms.get(j) else { return };
             let c = m.0 * b.dx + m.1 * b.dy;
             if c < if same { b.same } else { b.other } {
-                continue;
+                return;
             }
             let mut u = class_ll;
             if levels.dominance && b.cos_t > 0.0 && c > 0.0 {
@@ -416,6 +436,22 @@ impl<const L: usize> BlockBound<L> {
             // Cannot overflow: at most one entry a landmark, `L` of them.
             let _ = upper.push(u);
             let _ = out.push(j as u16);
+        };
+        if other_on {
+            // Under confusion every landmark may match, in map order.
+            for (j, lm) in lms.iter().enumerate().take(L) {
+                let same = lm.class == class;
+                let class_ll = if same { 0.0 } else { levels.other_class_ll };
+                visit(j, same, class_ll);
+            }
+        } else {
+            // Only the detection's own class, in map order.
+            let c = usize::from(class.code());
+            let (a, b) = (self.start[c], self.start[c + 1]);
+            let group = self.order.get(usize::from(a)..usize::from(b));
+            for &j in group.unwrap_or(&[]) {
+                visit(usize::from(j), true, 0.0);
+            }
         }
         if floor_b > f32::NEG_INFINITY {
             let mut k = 0;
@@ -432,7 +468,9 @@ impl<const L: usize> BlockBound<L> {
 #[cfg(test)]
 mod tests {
     use super::super::config::FilterConfig;
-    use super::super::measurement::{associate, block_log_likelihoods, BlockBuf, Lik, Pass};
+    use super::super::measurement::{
+        associate, block_log_likelihoods, innovation_sq, BlockBuf, Lik, Pass, Target,
+    };
     use super::super::UpdateReport;
     use super::*;
     use crate::hal::Detection;
@@ -494,6 +532,65 @@ mod tests {
         [xs, ys, ts]
     }
 
+    /// The colour-only log-likelihoods as the exhaustive loop computed
+    /// them before the fused sweeps: per detection, every landmark in map
+    /// order into a per-particle best, then "none in view" and the floor.
+    fn exhaustive_reference(
+        xs: &[f32],
+        ys: &[f32],
+        ts: &[f32],
+        pass: &Pass,
+        map: &Map<64>,
+    ) -> std::vec::Vec<f32> {
+        let n = xs.len();
+        let (mut cs, mut sn, mut acc) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+        for k in 0..n {
+            (sn[k], cs[k]) = kernel::sin_cos(ts[k]);
+        }
+        let (inv2var, floor, fov) = (pass.inv2var, pass.floor, pass.fov);
+        for &(cz, sz, target) in pass.dets.iter() {
+            let Target::Class(class) = target else {
+                panic!("a known detection in a colour-only test")
+            };
+            let mut best = vec![f32::NEG_INFINITY; n];
+            for lm in map.iter() {
+                let class_ll = if lm.class == class {
+                    0.0
+                } else if pass.other_class_ll > f32::NEG_INFINITY {
+                    pass.other_class_ll
+                } else {
+                    continue;
+                };
+                for k in 0..n {
+                    let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
+                    let ux = cs[k] * cz - sn[k] * sz;
+                    let uy = sn[k] * cz + cs[k] * sz;
+                    let g = innovation_sq(ux, uy, dx, dy);
+                    let seen = fov.contains_direction(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
+                    let v = if seen {
+                        class_ll - inv2var * g
+                    } else {
+                        f32::NEG_INFINITY
+                    };
+                    best[k] = kernel::max(v, best[k]);
+                }
+            }
+            let worst = -2.0 * inv2var;
+            for k in 0..n {
+                let b = if best[k] == f32::NEG_INFINITY {
+                    worst
+                } else {
+                    best[k]
+                };
+                acc[k] += kernel::max(b, floor);
+            }
+        }
+        if let Some(cam) = &pass.camera {
+            cam.add(xs, ys, &cs, &sn, map, &mut acc);
+        }
+        acc
+    }
+
     #[test]
     fn pruned_and_exhaustive_passes_give_the_same_bits() {
         let mut r = XorShiftRng::seed_from_u64(11);
@@ -541,7 +638,16 @@ mod tests {
                     let (mut a, mut b) = (BlockBuf::new(), BlockBuf::new());
                     block_log_likelihoods(&xs, &ys, &ts, &pass, &map, &mut a);
                     block_log_likelihoods(&xs, &ys, &ts, &plain, &map, &mut b);
+                    let reference = exhaustive_reference(&xs, &ys, &ts, &plain, &map);
                     for k in 0..n {
+                        assert_eq!(
+                            a.ll[k].to_bits(),
+                            reference[k].to_bits(),
+                            "trial {trial}, {lik:?}, spread {sxy}: particle {k} against the \
+                             exhaustive loop: {} vs {}",
+                            a.ll[k],
+                            reference[k]
+                        );
                         assert_eq!(
                             a.ll[k].to_bits(),
                             b.ll[k].to_bits(),
