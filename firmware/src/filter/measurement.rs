@@ -475,6 +475,17 @@ struct ClassConsts {
     worst: f32,
 }
 
+/// A block's lanes for [`class_sweep`]: positions, heading unit vectors,
+/// the log-likelihoods and the running best.
+type SweepLanes<'a> = (
+    &'a [f32],
+    &'a [f32],
+    &'a [f32],
+    &'a [f32],
+    &'a mut [f32],
+    &'a mut [f32],
+);
+
 /// One landmark's sweep of a class detection over the block: each
 /// particle's term `class_ll − inv2var · g` (`-inf` out of view) into its
 /// running best, `best = max(term, best)`. The first sweep (`FIRST`)
@@ -491,7 +502,7 @@ fn class_sweep<
     const FIRST: bool,
     const LAST: bool,
 >(
-    (xs, ys, cs, sn, acc, best): (&[f32], &[f32], &[f32], &[f32], &mut [f32], &mut [f32]),
+    (xs, ys, cs, sn, acc, best): SweepLanes<'_>,
     t: ClassCand,
     k: &ClassConsts,
 ) {

@@ -639,14 +639,14 @@ mod tests {
                     block_log_likelihoods(&xs, &ys, &ts, &pass, &map, &mut a);
                     block_log_likelihoods(&xs, &ys, &ts, &plain, &map, &mut b);
                     let reference = exhaustive_reference(&xs, &ys, &ts, &plain, &map);
-                    for k in 0..n {
+                    for (k, r) in reference.iter().enumerate() {
                         assert_eq!(
                             a.ll[k].to_bits(),
-                            reference[k].to_bits(),
+                            r.to_bits(),
                             "trial {trial}, {lik:?}, spread {sxy}: particle {k} against the \
                              exhaustive loop: {} vs {}",
                             a.ll[k],
-                            reference[k]
+                            r
                         );
                         assert_eq!(
                             a.ll[k].to_bits(),
