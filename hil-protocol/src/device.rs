@@ -53,6 +53,9 @@ pub enum DeviceMsg {
         /// from 1: a host that sees it change knows the board reset and
         /// must set it up again.
         boot: u32,
+        /// The arithmetic the firmware's filter computes in: a host runs
+        /// with the same (its in-process reference, `--arith`) or refuses.
+        arith: Arithmetic,
     },
     /// Tag 1. The setup message with this tag was applied.
     Ack {
@@ -104,7 +107,7 @@ impl DeviceMsg {
     pub const MAX_WIRE_LEN: usize = size::TAG
         + size::max(
             size::max(
-                size::U8 + 2 * size::U32 + 3 * size::U16,
+                size::U8 + 2 * size::U32 + 3 * size::U16 + size::TAG,
                 size::max(size::U8, StepOutput::MAX_WIRE_LEN),
             ),
             size::max(
@@ -112,6 +115,32 @@ impl DeviceMsg {
                 size::max(LinkStats::MAX_WIRE_LEN, size::TAG + size::U32),
             ),
         );
+}
+
+/// The arithmetic a firmware's filter computes in ([`DeviceMsg::Hello`]'s
+/// `arith`): one byte on the wire, the variant's index.
+///
+/// Both compute the same algorithm; they differ in their bits, so a trace
+/// is only comparable between peers of the same arithmetic.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Arithmetic {
+    /// 0: IEEE `f32` (the firmware's `Float`).
+    #[default]
+    Float,
+    /// 1: fixed point and integer kernels (the firmware's `Fixed`, for
+    /// cores without an FPU).
+    Fixed,
+}
+
+impl Arithmetic {
+    /// The name on host-sim's command line (`--arith`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Arithmetic::Float => "float",
+            Arithmetic::Fixed => "fixed",
+        }
+    }
 }
 
 /// What one step did and decided.

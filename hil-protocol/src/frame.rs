@@ -35,7 +35,7 @@ use serde::Serialize;
 
 /// The protocol version this crate speaks: the first raw byte of every
 /// frame. Any change to the byte layout of `SPEC.md` bumps it.
-pub const PROTOCOL_VERSION: u8 = 5;
+pub const PROTOCOL_VERSION: u8 = 6;
 
 /// Raw bytes before the postcard body: the version byte.
 pub const HEADER_LEN: usize = 1;

@@ -83,7 +83,7 @@ pub mod size;
 pub use accumulator::{FeedResult, FrameAccumulator};
 pub use config::{WireConfig, WireInit};
 pub use device::PARTICLES_PER_CHUNK;
-pub use device::{DeviceMsg, ErrorCode, LinkStats, StepOutput};
+pub use device::{Arithmetic, DeviceMsg, ErrorCode, LinkStats, StepOutput};
 pub use error::{Error, Result};
 pub use frame::{
     checksum, decode_device, decode_frame, decode_host, decode_host_into, encode_device,

@@ -200,6 +200,11 @@ fn device_msg() -> impl Strategy<Value = DeviceMsg> {
             plan_capacity: w,
             max_detections: d,
             boot: p ^ 0x5a5a,
+            arith: if v % 2 == 0 {
+                Arithmetic::Float
+            } else {
+                Arithmetic::Fixed
+            },
         }),
         any::<u8>().prop_map(|what| DeviceMsg::Ack { what }),
         out.prop_map(DeviceMsg::StepOutput),

@@ -50,8 +50,8 @@ pub use adapter::step_app;
 pub use node::HilNode;
 pub use replay::{ReplayEncoders, ReplayMotors, ReplaySensor};
 pub use wire::{
-    app_config, detection, landmark, plan_index, wire_config, wire_detection, wire_landmark,
-    wire_output, wire_segment,
+    app_config, arithmetic, detection, landmark, plan_index, wire_config, wire_detection,
+    wire_landmark, wire_output, wire_segment,
 };
 
 #[cfg(doc)]

@@ -6,9 +6,10 @@
 //! node's own checks of sequence numbers and lost steps.
 
 use super::adapter::step_app;
-use super::wire::{app_config, landmark};
+use super::wire::{app_config, arithmetic, landmark};
 use crate::app::{App, ConfigError};
 use crate::driver::{Plan, Segment};
+use crate::filter::{Arith, Float};
 use crate::hal::MAX_DETECTIONS;
 use crate::map::Bounds;
 use heapless::Vec;
@@ -57,24 +58,25 @@ impl Batch {
 }
 
 /// The HIL node: an [`App`] of `N` particles, `L` landmarks and `W` plan
-/// entries, driven by host frames.
+/// entries, its filter in the arithmetic `A` (which its `Hello` reports),
+/// driven by host frames.
 ///
 /// A clone is the node in the same state, a partial frame included (the
 /// fuzz campaign sets one node up and clones it for every input).
 #[derive(Clone)]
-pub struct HilNode<const N: usize, const L: usize, const W: usize> {
+pub struct HilNode<const N: usize, const L: usize, const W: usize, A: Arith = Float> {
     rx: FrameAccumulator<MAX_FRAME_LEN>,
     /// The message being handled: each frame is decoded into it in place
     /// ([`FrameAccumulator::feed_host_into`]), so no copy of an 800-byte
     /// `HostMsg` is built on the stack.
     msg: HostMsg,
-    node: Node<N, L, W>,
+    node: Node<N, L, W, A>,
 }
 
 /// Everything of the node but its receiver: what handles a message.
 #[derive(Clone)]
-struct Node<const N: usize, const L: usize, const W: usize> {
-    app: App<N, L, W>,
+struct Node<const N: usize, const L: usize, const W: usize, A: Arith> {
+    app: App<N, L, W, A>,
     tx: [u8; MAX_FRAME_LEN],
     plan: PendingPlan<W>,
     /// The last executed step's `seq` (0: none since reset).
@@ -98,13 +100,13 @@ struct Node<const N: usize, const L: usize, const W: usize> {
     kld_allowed: bool,
 }
 
-impl<const N: usize, const L: usize, const W: usize> Default for HilNode<N, L, W> {
+impl<const N: usize, const L: usize, const W: usize, A: Arith> Default for HilNode<N, L, W, A> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
+impl<const N: usize, const L: usize, const W: usize, A: Arith> HilNode<N, L, W, A> {
     /// A node waiting for its configuration.
     pub fn new() -> Self {
         HilNode {
@@ -156,13 +158,13 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     }
 
     /// The app (to inspect it in tests and on the host).
-    pub fn app(&self) -> &App<N, L, W> {
+    pub fn app(&self) -> &App<N, L, W, A> {
         &self.node.app
     }
 
     /// The app, to give it what the host measures with (its filter clock,
     /// `App::set_filter_clock`); changing its state breaks the run.
-    pub fn app_mut(&mut self) -> &mut App<N, L, W> {
+    pub fn app_mut(&mut self) -> &mut App<N, L, W, A> {
         &mut self.node.app
     }
 
@@ -199,7 +201,7 @@ impl<const N: usize, const L: usize, const W: usize> HilNode<N, L, W> {
     }
 }
 
-impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
+impl<const N: usize, const L: usize, const W: usize, A: Arith> Node<N, L, W, A> {
     fn new() -> Self {
         Node {
             app: App::unconfigured(Bounds::square(1.0)),
@@ -322,6 +324,7 @@ impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
                         plan_capacity: W.min(usize::from(u16::MAX)) as u16,
                         max_detections: MAX_DETECTIONS as u16,
                         boot: self.boot,
+                        arith: arithmetic::<A>(),
                     },
                     out,
                 )
@@ -623,7 +626,12 @@ impl<const N: usize, const L: usize, const W: usize> Node<N, L, W> {
                 let f = self.app.filter();
                 let (xs, ys, ts, ws) = (f.xs(), f.ys(), f.thetas(), f.log_weights());
                 for i in offset..end {
-                    let _ = chunk.push([xs[i], ys[i], ts[i], ws[i]]);
+                    let _ = chunk.push([
+                        A::pos_f32(xs[i]),
+                        A::pos_f32(ys[i]),
+                        A::angle_f32(ts[i]),
+                        ws[i],
+                    ]);
                 }
             }
             self.send(

@@ -1,11 +1,12 @@
 use super::*;
 use crate::app::{AppConfig, InitMode, SteerSource};
 use crate::driver::{Plan, Segment};
+use crate::filter::{Arith, Fixed};
 use crate::model::Pose;
 use heapless::Vec;
 use hil_protocol::{decode_device, encode_host, MAX_FRAME_LEN};
 use hil_protocol::{
-    DeviceMsg, ErrorCode, HostMsg, StepInput, WireConfig, WireDetection, WireLandmark,
+    Arithmetic, DeviceMsg, ErrorCode, HostMsg, StepInput, WireConfig, WireDetection, WireLandmark,
     WirePlanHeader, WireSegment, PROTOCOL_VERSION,
 };
 use proptest::prelude::*;
@@ -19,7 +20,7 @@ fn frame(msg: &HostMsg) -> std::vec::Vec<u8> {
 }
 
 /// Sends one message and returns every answer.
-fn talk(node: &mut Node, msg: &HostMsg) -> std::vec::Vec<DeviceMsg> {
+fn talk<A: Arith>(node: &mut HilNode<256, 16, 8, A>, msg: &HostMsg) -> std::vec::Vec<DeviceMsg> {
     let mut out = std::vec::Vec::new();
     node.receive(&frame(msg), &mut out).unwrap();
     answers(&out)
@@ -39,7 +40,7 @@ fn config(particles: u32) -> WireConfig {
     })
 }
 
-fn set_up(node: &mut Node) {
+fn set_up<A: Arith>(node: &mut HilNode<256, 16, 8, A>) {
     let landmarks: Vec<WireLandmark, 32> = (0..6u16)
         .map(|i| WireLandmark {
             id: i,
@@ -149,6 +150,43 @@ fn bad_camera_settings_are_refused_on_the_wire() {
             "case {i}: {answer:?}"
         );
     }
+}
+
+/// Each node's `Hello` names its arithmetic, and a fixed-point node runs a
+/// session whose snapshot comes back in metres and radians.
+#[test]
+fn the_hello_names_the_arithmetic_and_a_fixed_node_steps() {
+    let hello = HostMsg::Hello {
+        protocol_version: PROTOCOL_VERSION,
+    };
+    let arith = |answer: &[DeviceMsg]| match answer {
+        [DeviceMsg::Hello { arith, .. }] => *arith,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(arith(&talk(&mut Node::new(), &hello)), Arithmetic::Float);
+    let mut node: HilNode<256, 16, 8, Fixed> = HilNode::new();
+    assert_eq!(arith(&talk(&mut node, &hello)), Arithmetic::Fixed);
+    set_up(&mut node);
+    for seq in 1..=5 {
+        match &talk(&mut node, &step(seq, 10 * seq as i32))[..] {
+            [DeviceMsg::StepOutput(o)] => assert_eq!(o.seq, seq),
+            other => panic!("step {seq}: {other:?}"),
+        }
+    }
+    let chunks = talk(&mut node, &HostMsg::RequestParticles { seq: 5 });
+    let mut n = 0;
+    for c in &chunks {
+        let DeviceMsg::Particles { particles, .. } = c else {
+            panic!("{c:?}")
+        };
+        for p in particles {
+            assert!(p[0].abs() <= 10.5 && p[1].abs() <= 10.5, "{p:?}");
+            assert!(p[2].abs() <= core::f32::consts::PI, "{p:?}");
+            assert_eq!(p[0], Fixed::pos_f32(Fixed::pos(p[0])), "{p:?}");
+        }
+        n += particles.len();
+    }
+    assert_eq!(n, 200);
 }
 
 #[test]

@@ -6,11 +6,32 @@
 
 use crate::app::{AppConfig, InitMode, SteerSource, StepOutput as AppOutput};
 use crate::driver::{DriverConfig, Progress, Segment};
-use crate::filter::{Camera, FilterConfig, Kld, Recovery, Resampler};
+use crate::filter::{Arith, Camera, FilterConfig, Fixed, Kld, Recovery, Resampler};
 use crate::hal::Detection;
 use crate::map::{Class, Landmark};
 use crate::model::{DiffDrive, Integration, MotionNoise, Pose};
-use hil_protocol::{StepOutput, WireConfig, WireDetection, WireInit, WireLandmark, WireSegment};
+use hil_protocol::{
+    Arithmetic, StepOutput, WireConfig, WireDetection, WireInit, WireLandmark, WireSegment,
+};
+
+/// The wire's name of the arithmetic `A` (what a node's `Hello` reports).
+///
+/// ```
+/// use firmware::filter::{Fixed, Float};
+/// use firmware::hil::arithmetic;
+/// use hil_protocol::Arithmetic;
+/// assert_eq!(arithmetic::<Float>(), Arithmetic::Float);
+/// assert_eq!(arithmetic::<Fixed>(), Arithmetic::Fixed);
+/// ```
+pub fn arithmetic<A: Arith>() -> Arithmetic {
+    // The names are the same on both sides (`Arith::NAME`,
+    // `Arithmetic::name`): the doctest above holds the pairing.
+    if A::NAME == Fixed::NAME {
+        Arithmetic::Fixed
+    } else {
+        Arithmetic::Float
+    }
+}
 
 /// The wire form of a configuration.
 pub fn wire_config(c: &AppConfig) -> WireConfig {

@@ -288,6 +288,7 @@ pub fn every_device_msg() -> Vec<DeviceMsg> {
             plan_capacity: 32,
             max_detections: 64,
             boot: 2,
+            arith: Arithmetic::Fixed,
         },
         DeviceMsg::Ack { what: 7 },
         DeviceMsg::StepOutput(sample_step_output()),
@@ -386,6 +387,7 @@ pub fn longest_device_msgs() -> Vec<DeviceMsg> {
             plan_capacity: u16::MAX,
             max_detections: u16::MAX,
             boot: u32::MAX,
+            arith: Arithmetic::Fixed,
         },
         DeviceMsg::Ack { what: 255 },
         DeviceMsg::StepOutput(StepOutput {
