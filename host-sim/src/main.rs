@@ -284,8 +284,9 @@ struct Common {
     #[command(flatten)]
     firmware: FirmwareArgs,
     /// The filter's arithmetic: float, or fixed (fixed-point lanes and
-    /// integer kernels; --target direct only: the wire does not carry it
-    /// yet).
+    /// integer kernels). On a link (sil, qemu-m0, serial) the firmware's
+    /// hello must name the same: qemu-m0 boots the M0 board's node of this
+    /// arithmetic; the M4F board is float.
     #[arg(long, value_enum, default_value = "float")]
     arith: host_sim::sim::Arith,
     /// Also write the run as an MCAP file (Foxglove's schemas, JSON).

@@ -90,7 +90,9 @@ pub enum Arith {
     #[default]
     Float,
     /// Fixed-point lanes, integer per-particle kernels (for cores without
-    /// an FPU). The wire does not carry the arithmetic yet: `direct` only.
+    /// an FPU): `direct`, `sil` (the node in `Fixed`), `qemu-m0` (the M0
+    /// board's fixed-point node); a board's `Hello` names its arithmetic
+    /// and a mismatch is refused.
     Fixed,
 }
 
@@ -102,6 +104,14 @@ impl Arith {
             Arith::Fixed => "fixed",
         }
     }
+
+    /// The wire's name for it (a firmware's `Hello`).
+    pub fn wire(self) -> hil_protocol::Arithmetic {
+        match self {
+            Arith::Float => hil_protocol::Arithmetic::Float,
+            Arith::Fixed => hil_protocol::Arithmetic::Fixed,
+        }
+    }
 }
 
 /// How to run.
@@ -111,7 +121,7 @@ pub struct RunOptions {
     pub target: Target,
     /// Faults injected on the link (`sil` and `qemu` only).
     pub faults: Option<LinkFaults>,
-    /// The filter's arithmetic (anything but float: `direct` only).
+    /// The filter's arithmetic (the firmware on a link must compute in it).
     pub arith: Arith,
 }
 
@@ -211,12 +221,6 @@ fn with_firmware<T: Send>(
             .name("sim".into())
             .stack_size(64 << 20)
             .spawn_scoped(s, move || -> Result<T, SimError> {
-                if opts.arith != Arith::Float && opts.target != Target::Direct {
-                    return Err(SimError::ArithNeedsDirect {
-                        arith: opts.arith.name(),
-                        target: opts.target.name(),
-                    });
-                }
                 match &opts.target {
                     Target::Direct if opts.arith == Arith::Fixed => match particles {
                         n if n <= 1024 => body(&mut Direct::<1024, Fixed> { app: None }),
@@ -229,14 +233,28 @@ fn with_firmware<T: Send>(
                         _ => body(&mut Direct::<{ MAX_PARTICLES as usize }> { app: None }),
                     },
                     Target::Sil => {
-                        let transport: Box<dyn crate::link::Transport> = match particles {
-                            n if n <= 1024 => Box::new(InProcess::<1024>::new()),
-                            n if n <= 16_384 => Box::new(InProcess::<16_384>::new()),
-                            _ => Box::new(InProcess::<{ MAX_PARTICLES as usize }>::new()),
-                        };
+                        let transport: Box<dyn crate::link::Transport> =
+                            match (opts.arith, particles) {
+                                (Arith::Float, n) if n <= 1024 => {
+                                    Box::new(InProcess::<1024>::new())
+                                }
+                                (Arith::Float, n) if n <= 16_384 => {
+                                    Box::new(InProcess::<16_384>::new())
+                                }
+                                (Arith::Float, _) => {
+                                    Box::new(InProcess::<{ MAX_PARTICLES as usize }>::new())
+                                }
+                                (Arith::Fixed, n) if n <= 1024 => {
+                                    Box::new(InProcess::<1024, Fixed>::new())
+                                }
+                                (Arith::Fixed, _) => {
+                                    Box::new(InProcess::<{ MAX_PARTICLES as usize }, Fixed>::new())
+                                }
+                            };
                         body(&mut Linked::new(
                             Client::new(transport, link_faults),
                             faults,
+                            opts.arith.wire(),
                         ))
                     }
                     Target::Qemu(elf) | Target::QemuM0(elf) => {
@@ -244,9 +262,16 @@ fn with_firmware<T: Send>(
                             Target::QemuM0(_) => &crate::qemu::M0,
                             _ => &crate::qemu::M4F,
                         };
+                        // The M0 board builds a node of each arithmetic; the
+                        // M4F board's is float (a fixed run on it is refused
+                        // at its hello).
+                        let bin = match (&opts.target, opts.arith) {
+                            (Target::QemuM0(_), Arith::Fixed) => crate::qemu::M0_FIXED_NODE_BIN,
+                            _ => spec.node_bin,
+                        };
                         let elf = match elf {
                             Some(p) => p.clone(),
-                            None => crate::qemu::build_firmware_of(spec, true)
+                            None => crate::qemu::build_node_of(spec, bin, true)
                                 .map_err(SimError::Qemu)?,
                         };
                         let board = crate::qemu::QemuBoard::launch(&elf, &spec.node_options())
@@ -254,12 +279,12 @@ fn with_firmware<T: Send>(
                         let client = Client::new(Box::new(QemuTransport(board)), link_faults);
                         // The board is killed when the client (and with it
                         // the transport) is dropped, on success or error.
-                        body(&mut Linked::new(client, faults))
+                        body(&mut Linked::new(client, faults, opts.arith.wire()))
                     }
                     Target::Serial(port) => {
                         let port = SerialTransport::open(port).map_err(SimError::Serial)?;
                         let client = Client::new(Box::new(port), link_faults);
-                        body(&mut Linked::new(client, faults))
+                        body(&mut Linked::new(client, faults, opts.arith.wire()))
                     }
                 }
             })

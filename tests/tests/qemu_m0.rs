@@ -1,20 +1,42 @@
-//! The Cortex-M0 board (`firmware/boards/qemu-microbit`, thumbv6m, soft
-//! float) in the loop: a short `--target qemu-m0` run computes the same
-//! trace as the in-process node (`sil`) byte for byte, and the host refuses
-//! a configuration over the board's particle capacity before it starts.
+//! The Cortex-M0 board (`firmware/boards/qemu-microbit`, thumbv6m) in the
+//! loop: a short `--target qemu-m0` run computes the same trace as the
+//! in-process node (`sil`) byte for byte, for its float node (soft float)
+//! and for its fixed-point node (`--arith fixed`); the host refuses a node
+//! of the other arithmetic, and a configuration over the board's particle
+//! capacity, before it starts.
 //!
 //! Skips loudly without `qemu-system-arm` unless `CI` is set (as the other
 //! QEMU tests do).
 
+use host_sim::config::SimConfig;
 use host_sim::output::trace_csv;
 use host_sim::qemu::{self, QemuError};
-use host_sim::sim::{self, SimError, Target};
+use host_sim::sim::{self, Arith, SimError, Target};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
 /// The M0 board's particle capacity (`PARTICLES` in its `src/main.rs`).
 const M0_PARTICLES: u32 = 512;
+
+/// The fixed-point node's ELF (built with the float one by [`m0_elf`]), or
+/// `None` where that skips.
+fn m0_fixed_elf() -> Option<PathBuf> {
+    let elf = m0_elf()?;
+    let fixed = elf.with_file_name(qemu::M0_FIXED_NODE_BIN);
+    assert!(fixed.is_file(), "{} was not built", fixed.display());
+    Some(fixed)
+}
+
+/// Runs `c` on `target` in the arithmetic `arith`.
+fn run_arith(c: &SimConfig, target: Target, arith: Arith) -> Result<sim::RunOutput, SimError> {
+    let opts = sim::RunOptions {
+        target,
+        faults: None,
+        arith,
+    };
+    sim::run_with(c, &opts, &mut |_, _| {})
+}
 
 /// Builds the M0 board once per test binary; its HIL node's ELF, or `None`
 /// (after a loud message) without QEMU outside CI or with
@@ -52,6 +74,54 @@ fn m0_trace_equals_sil_byte_for_byte() {
     let sil = tests::run_on(&c, Target::Sil, None);
     assert_eq!(m0.record.steps.len(), 25);
     assert_eq!(trace_csv(&m0.record), trace_csv(&sil.record));
+}
+
+#[test]
+fn m0_fixed_trace_equals_sil_fixed_byte_for_byte() {
+    let Some(elf) = m0_fixed_elf() else { return };
+    // Short, few particles (CI has a budget); enough steps for the filter
+    // to resample and localise, so the integer kernels all run.
+    let mut c = tests::cfg(30, 5);
+    c.particles = 100;
+    let m0 = run_arith(&c, Target::QemuM0(Some(elf)), Arith::Fixed).expect("qemu-m0 fixed");
+    let sil = run_arith(&c, Target::Sil, Arith::Fixed).expect("sil fixed");
+    let direct = run_arith(&c, Target::Direct, Arith::Fixed).expect("direct fixed");
+    assert_eq!(m0.record.steps.len(), 30);
+    assert!(
+        m0.record.steps.iter().any(|s| s.resampled),
+        "the run never resampled"
+    );
+    let m0_csv = trace_csv(&m0.record);
+    assert_eq!(m0_csv, trace_csv(&sil.record));
+    assert_eq!(m0_csv, trace_csv(&direct.record));
+    // And it is another run than the float one: the arithmetic did change.
+    let float = run_arith(&c, Target::Sil, Arith::Float).expect("sil float");
+    assert_ne!(m0_csv, trace_csv(&float.record));
+}
+
+#[test]
+fn a_node_of_the_other_arithmetic_is_refused_by_name() {
+    let (Some(float_elf), Some(fixed_elf)) = (m0_elf(), m0_fixed_elf()) else {
+        return;
+    };
+    let c = tests::cfg(3, 1);
+    for (elf, asked, firmware) in [
+        (float_elf, Arith::Fixed, "float"),
+        (fixed_elf, Arith::Float, "fixed"),
+    ] {
+        match run_arith(&c, Target::QemuM0(Some(elf)), asked) {
+            Err(e @ SimError::ArithMismatch { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains(&format!("--arith {}", asked.name()))
+                        && msg.contains(&format!("computes in {firmware}")),
+                    "{msg}"
+                );
+            }
+            Err(e) => panic!("refused for the wrong reason: {e}"),
+            Ok(_) => panic!("a {firmware} node ran an --arith {} run", asked.name()),
+        }
+    }
 }
 
 #[test]

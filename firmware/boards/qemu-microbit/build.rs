@@ -12,6 +12,7 @@ fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     for (bin, layout) in [
         ("qemu-microbit", "memory-microbit.x"),
+        ("qemu-microbit-fixed", "memory-microbit.x"),
         ("bench", "memory-an385.x"),
         ("bench-fixed", "memory-an385.x"),
     ] {

@@ -116,8 +116,8 @@ pub struct EvalArgs {
     #[arg(long, value_name = "NAME", default_value = ACCURACY_BLOCK)]
     pub block: String,
     /// The filter's arithmetic: float, or fixed (fixed-point lanes, run
-    /// on the core in-process, `direct`: the wire does not carry the
-    /// arithmetic yet; `direct` and `sil` compute the same bits for float).
+    /// on the core in-process, `direct`, which computes the same bits as
+    /// `sil` and the M0 board in either arithmetic).
     #[arg(long, value_enum, default_value = "float")]
     pub arith: crate::sim::Arith,
 }

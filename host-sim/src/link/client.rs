@@ -14,8 +14,9 @@ use firmware::driver::Plan;
 use firmware::hil::{wire_config, wire_landmark, wire_segment};
 use firmware::map::{Bounds, Landmark};
 use hil_protocol::{
-    encode_host, DeviceMsg, ErrorCode, FeedResult, FrameAccumulator, HostMsg, LinkStats, StepInput,
-    StepOutput, WirePlanHeader, MAX_FRAME_LEN, PARTICLES_PER_CHUNK, PROTOCOL_VERSION,
+    encode_host, Arithmetic, DeviceMsg, ErrorCode, FeedResult, FrameAccumulator, HostMsg,
+    LinkStats, StepInput, StepOutput, WirePlanHeader, MAX_FRAME_LEN, PARTICLES_PER_CHUNK,
+    PROTOCOL_VERSION,
 };
 use std::fmt;
 use std::io;
@@ -189,6 +190,8 @@ pub struct DeviceHello {
     pub max_detections: u16,
     /// The board's boot number: a change means it reset.
     pub boot: u32,
+    /// The arithmetic its filter computes in.
+    pub arith: Arithmetic,
 }
 
 /// What one step's exchange gave.
@@ -355,6 +358,7 @@ impl Client {
                         plan_capacity,
                         max_detections,
                         boot,
+                        arith,
                     }) if protocol_version == PROTOCOL_VERSION => {
                         return Ok(DeviceHello {
                             particle_capacity,
@@ -362,6 +366,7 @@ impl Client {
                             plan_capacity,
                             max_detections,
                             boot,
+                            arith,
                         })
                     }
                     Ok(DeviceMsg::Error {

@@ -20,6 +20,7 @@
 //! assert_eq!(answer.last(), Some(&0));
 //! ```
 
+use firmware::filter::{Arith, Float};
 use firmware::hil::HilNode;
 use std::collections::VecDeque;
 use std::io;
@@ -128,15 +129,15 @@ impl<T: Transport + ?Sized> Transport for &mut T {
 /// The firmware's HIL node linked into this process: the `sil` target.
 /// Bytes sent are fed to the node at once; its answers wait in a queue.
 /// Its filter is timed by this process's clock ([`Transport::filter_ns`]).
-pub struct InProcess<const N: usize> {
-    node: Box<HilNode<N, SIL_LANDMARKS, SIL_PLAN>>,
+pub struct InProcess<const N: usize, A: Arith = Float> {
+    node: Box<HilNode<N, SIL_LANDMARKS, SIL_PLAN, A>>,
     outbox: VecDeque<u8>,
     scratch: Vec<u8>,
     /// Filter time of the nodes a `Reboot` replaced, nanoseconds.
     filter_ns_before: u64,
 }
 
-impl<const N: usize> InProcess<N> {
+impl<const N: usize, A: Arith> InProcess<N, A> {
     /// A fresh node.
     pub fn new() -> Self {
         let mut node = Box::new(HilNode::new());
@@ -150,18 +151,18 @@ impl<const N: usize> InProcess<N> {
     }
 
     /// The node, to inspect what the link set up on it.
-    pub fn node(&self) -> &HilNode<N, SIL_LANDMARKS, SIL_PLAN> {
+    pub fn node(&self) -> &HilNode<N, SIL_LANDMARKS, SIL_PLAN, A> {
         &self.node
     }
 }
 
-impl<const N: usize> Default for InProcess<N> {
+impl<const N: usize, A: Arith> Default for InProcess<N, A> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<const N: usize> Transport for InProcess<N> {
+impl<const N: usize, A: Arith> Transport for InProcess<N, A> {
     fn send(&mut self, bytes: &[u8]) -> io::Result<Sent> {
         self.scratch.clear();
         // Writing into a Vec cannot fail.

@@ -109,9 +109,16 @@ pub fn build_firmware(release: bool) -> Result<PathBuf, QemuError> {
 
 /// [`build_firmware`] for `board`: its HIL node's ELF.
 pub fn build_firmware_of(board: &BoardSpec, release: bool) -> Result<PathBuf, QemuError> {
+    build_node_of(board, board.node_bin, release)
+}
+
+/// Builds `board` and returns the ELF of its binary `bin` (a HIL node:
+/// [`BoardSpec::node_bin`], or the M0 board's
+/// [`M0_FIXED_NODE_BIN`](super::M0_FIXED_NODE_BIN)).
+pub fn build_node_of(board: &BoardSpec, bin: &str, release: bool) -> Result<PathBuf, QemuError> {
     let dir = board_dir_of(board)?;
     build_board_of(board, release, &[], &dir.join("target"))?;
-    let elf = elf_path_of(board, release, board.node_bin)?;
+    let elf = elf_path_of(board, release, bin)?;
     if elf.is_file() {
         Ok(elf)
     } else {

@@ -37,7 +37,7 @@ mod pty;
 
 pub use build::{
     board_dir, board_dir_of, build_board, build_board_of, build_firmware, build_firmware_of,
-    elf_path, elf_path_of,
+    build_node_of, elf_path, elf_path_of,
 };
 pub use process::{Machine, QemuBoard, QemuOptions};
 pub use pty::QemuPty;
@@ -112,6 +112,10 @@ pub const M0: BoardSpec = BoardSpec {
     node_args: &["-global", "nrf51-soc.sram-size=32768"],
     bench_machine: Machine::Mps2An385,
 };
+
+/// The M0 board's fixed-point HIL node (`ParticleFilter<N, Fixed>`:
+/// `--target qemu-m0 --arith fixed`); [`M0`]'s `node_bin` is the float one.
+pub const M0_FIXED_NODE_BIN: &str = "qemu-microbit-fixed";
 
 impl BoardSpec {
     /// Options that boot this board's HIL node.

@@ -38,13 +38,13 @@ pub enum SimError {
     },
     /// A step was asked for before the firmware was started.
     NotStarted,
-    /// This arithmetic runs only on `--target direct` (the wire does not
-    /// carry it yet).
-    ArithNeedsDirect {
-        /// The arithmetic asked for.
-        arith: &'static str,
-        /// The target asked for.
-        target: &'static str,
+    /// The firmware's filter computes in another arithmetic than the run
+    /// asked for (its `Hello` says which).
+    ArithMismatch {
+        /// The arithmetic asked for (`--arith`).
+        asked: &'static str,
+        /// The firmware's.
+        firmware: &'static str,
     },
     /// A replayed step gave no output where the original run got one.
     ReplayDiverged(u32),
@@ -81,9 +81,10 @@ impl fmt::Display for SimError {
             }
             SimError::Step { seq, error } => write!(f, "{FAILED}: step {seq}: {error:?}"),
             SimError::NotStarted => write!(f, "{FAILED}: not started"),
-            SimError::ArithNeedsDirect { arith, target } => write!(
+            SimError::ArithMismatch { asked, firmware } => write!(
                 f,
-                "{REFUSED}: --arith {arith} runs on --target direct only, not {target}"
+                "{REFUSED}: --arith {asked} asked for, but the firmware computes in {firmware} \
+                 (its hello says so; run with --arith {firmware}, or a firmware built in {asked})"
             ),
             SimError::ReplayDiverged(seq) => write!(
                 f,

@@ -11,7 +11,7 @@ use firmware::driver::Plan;
 use firmware::filter::{Arith, Float};
 use firmware::hil::step_app;
 use firmware::map::{Bounds, Landmark};
-use hil_protocol::StepInput;
+use hil_protocol::{Arithmetic, StepInput};
 
 /// The firmware as the run loop sees it, whatever the target.
 pub(super) trait Firmware {
@@ -94,6 +94,8 @@ impl<const N: usize, A: Arith> Firmware for Direct<N, A> {
 /// A firmware node over a link (`sil` or `qemu`).
 pub(super) struct Linked {
     client: Client,
+    /// The arithmetic the run asked for: the firmware must compute in it.
+    arith: Arithmetic,
     faults: LinkFaults,
     particle_capacity: u32,
     /// What `start` sent, to send again after the firmware reset.
@@ -113,9 +115,10 @@ struct Setup {
 }
 
 impl Linked {
-    pub(super) fn new(client: Client, faults: LinkFaults) -> Self {
+    pub(super) fn new(client: Client, faults: LinkFaults, arith: Arithmetic) -> Self {
         Linked {
             client,
+            arith,
             faults,
             particle_capacity: 0,
             setup: None,
@@ -149,6 +152,12 @@ impl Firmware for Linked {
         plan: &Plan<MAX_PLAN>,
     ) -> Result<(), SimError> {
         let hello = self.client.hello()?;
+        if hello.arith != self.arith {
+            return Err(SimError::ArithMismatch {
+                asked: self.arith.name(),
+                firmware: hello.arith.name(),
+            });
+        }
         self.particle_capacity = hello.particle_capacity;
         if cfg.particles > hello.particle_capacity {
             return Err(SimError::TooManyParticles {

@@ -6,11 +6,12 @@
 //! semihosting carries diagnostics and the exit status, SysTick under
 //! `-icount shift=0` counts instructions ([`cycles`]).
 //!
-//! Two binaries share this library:
+//! The binaries share this library:
 //!
 //! - `qemu-microbit` (`src/main.rs`): the HIL node — the core's `App`
-//!   behind `hil-protocol` frames on the UART, which
-//!   `host-sim --target qemu-m0` drives;
+//!   behind `hil-protocol` frames on the UART ([`node`]), which
+//!   `host-sim --target qemu-m0` drives; `qemu-microbit-fixed`, the same
+//!   node with the fixed-point filter (`--arith fixed`);
 //! - `bench` (`src/bin/bench.rs`): instruction counts of the filter
 //!   compiled for thumbv6m, run on QEMU's mps2-an385 (a Cortex-M3 with
 //!   4 MiB of RAM: the same instructions, more room), and `bench-fixed`,
@@ -26,6 +27,7 @@
 
 pub mod bench;
 pub mod cycles;
+pub mod node;
 pub mod uart;
 
 use cortex_m_rt::{exception, ExceptionFrame};

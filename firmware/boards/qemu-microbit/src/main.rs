@@ -1,163 +1,18 @@
-//! # qemu-microbit: the HIL node on the Cortex-M0
+//! # qemu-microbit: the float HIL node on the Cortex-M0
 //!
-//! The core's `App` behind `hil-protocol` frames on the nRF51 UART, as on
-//! the M4F board (`qemu-mps2-an386`): every byte the host sends goes to a
-//! [`firmware::hil::HilNode`], every answer frame goes back out. The host
-//! (`host-sim --target qemu-m0`) is the world and keeps the clock. Each step
-//! is timed by the SysTick instruction count (`-icount shift=0`), reported
-//! as the step output's `step_cycles`.
+//! The core's `App` (float filter, every `f32` operation a software
+//! routine) behind `hil-protocol` frames on the nRF51 UART: the library's
+//! [`qemu_microbit::node`] loop, driven by `host-sim --target qemu-m0`. The
+//! fixed-point node is `src/bin/qemu-microbit-fixed.rs`.
 //!
 //! 32 KB of RAM (the nRF51822 QFAC; the float step needs more stack than
-//! the micro:bit's 16 KB hold) bound the capacities below; README.md has
-//! the arithmetic.
+//! the micro:bit's 16 KB hold) bound the capacity; README.md has the
+//! arithmetic.
 #![no_std]
 #![no_main]
-
-use cortex_m_rt::entry;
-use cortex_m_semihosting::hprintln;
-use embedded_io::Read;
-use firmware::hil::HilNode;
-use qemu_microbit::{cycles, fail, uart};
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
 /// it; the node says so in its `Hello`). README.md: what 32 KB hold.
 pub const PARTICLES: usize = 512;
-/// Landmark capacity (the host's default map has 40).
-pub const LANDMARKS: usize = 48;
-/// Waypoint / command-segment capacity.
-pub const PLAN: usize = 16;
 
-type Node = HilNode<PARTICLES, LANDMARKS, PLAN>;
-
-#[entry]
-fn main() -> ! {
-    let Some(mut uart) = uart::Uart::take() else {
-        fail("UART taken twice");
-    };
-    // The node is most of RAM: a static, built in place (not on the stack
-    // and copied, which the RAM could not hold twice).
-    let node = node();
-    let Some(core) = cortex_m::Peripherals::take() else {
-        fail("core peripherals taken twice");
-    };
-    let _clock = cycles::Cycles::start(core.SYST, cycles::MICROBIT_CLOCK_HZ);
-    node.set_step_counter(cycles::instructions);
-    // KLD sampling's bin set would run this stack into `.bss`.
-    node.refuse_kld();
-    hprintln!(
-        "hil node (cortex-m0): {} particles, {} landmarks, {} plan entries, {} bytes",
-        PARTICLES,
-        LANDMARKS,
-        PLAN,
-        core::mem::size_of::<Node>()
-    );
-    #[cfg(feature = "stack-probe")]
-    let mut deepest = probe::paint();
-    let mut buf = [0u8; 8];
-    loop {
-        let n = match uart.read(&mut buf) {
-            Ok(n) => n,
-            Err(e) => {
-                // The frame the lost byte was in fails its CRC and the node
-                // answers with an error. Carry on.
-                cortex_m_semihosting::heprintln!("UART read: {}", e);
-                continue;
-            }
-        };
-        if node.receive(&buf[..n], &mut uart).is_err() {
-            fail("UART write failed");
-        }
-        if node.reboot_requested() {
-            cortex_m::peripheral::SCB::sys_reset();
-        }
-        #[cfg(feature = "stack-probe")]
-        {
-            let used = probe::used();
-            if used > deepest {
-                deepest = used;
-                hprintln!("stack: {} bytes used", used);
-            }
-        }
-    }
-}
-
-/// The node's RAM (zeroed `.bss` until [`node`] builds it there).
-static mut NODE: core::mem::MaybeUninit<Node> = core::mem::MaybeUninit::uninit();
-
-/// Builds the node in [`NODE`], once; a second call fails the run.
-#[inline(never)]
-fn node() -> &'static mut Node {
-    static TAKEN: critical_section::Mutex<core::cell::Cell<bool>> =
-        critical_section::Mutex::new(core::cell::Cell::new(false));
-    if critical_section::with(|cs| TAKEN.borrow(cs).replace(true)) {
-        fail("node taken twice");
-    }
-    let slot = core::ptr::addr_of_mut!(NODE);
-    #[allow(unsafe_code)]
-    // SAFETY: the flag above lets this run once, so this is the only
-    // reference to NODE there ever is; `write` initialises it before the
-    // reference is made.
-    unsafe {
-        (*slot).write(Node::new())
-    }
-}
-
-/// The stack's high-water mark (feature `stack-probe`): the free RAM between
-/// the end of `.bss` and the stack is painted at boot, and the lowest word
-/// no longer painted is the deepest the stack has been.
-#[cfg(feature = "stack-probe")]
-mod probe {
-    const PAINT: u32 = 0x5aa5_c33c;
-
-    extern "C" {
-        static mut __sheap: u32;
-        static _stack_start: u32;
-    }
-
-    /// The end of `.bss` and the top of the stack (cortex-m-rt's linker
-    /// symbols; only their addresses are taken).
-    fn bounds() -> (*mut u32, *mut u32) {
-        (
-            core::ptr::addr_of_mut!(__sheap),
-            core::ptr::addr_of!(_stack_start) as *mut u32,
-        )
-    }
-
-    /// Paints from the end of `.bss` to 256 bytes below the current stack
-    /// pointer; returns the bytes the stack uses now.
-    pub fn paint() -> usize {
-        let (low, top) = bounds();
-        let sp = cortex_m::register::msp::read() as usize;
-        let mut p = low;
-        while (p as usize) + 256 < sp {
-            #[allow(unsafe_code)]
-            // SAFETY: `p` is in RAM between the end of `.bss` and below the
-            // live stack: memory nothing uses.
-            unsafe {
-                p.write_volatile(PAINT);
-                p = p.add(1);
-            }
-        }
-        top as usize - sp
-    }
-
-    /// The bytes of stack ever used since [`paint`].
-    pub fn used() -> usize {
-        let (low, top) = bounds();
-        let mut p = low;
-        loop {
-            #[allow(unsafe_code)]
-            // SAFETY: reads the painted region word by word, stopping at
-            // the first word the stack has overwritten.
-            let w = unsafe { p.read_volatile() };
-            if w != PAINT {
-                return top as usize - p as usize;
-            }
-            #[allow(unsafe_code)]
-            // SAFETY: still below the stack top (the stack wrote above).
-            unsafe {
-                p = p.add(1);
-            }
-        }
-    }
-}
+qemu_microbit::node_main!(firmware::filter::Float, PARTICLES);
