@@ -239,6 +239,13 @@ pub enum StepError<E, M> {
     InvalidDt,
     /// The app has not been [`App::reset`] since it was configured.
     NotReady,
+    /// The filter cannot take the step's measured motion
+    /// ([`FilterError::OutOfRange`]: beyond the fixed-point filter's
+    /// per-step range, `filter::fixed_point::MAX_STEP_M`; or
+    /// [`FilterError::NonFinite`]). The step was refused whole: the
+    /// odometry did not take the counts, nothing moved, no random number
+    /// was drawn, and the motors were asked to stop.
+    Motion(FilterError),
 }
 
 impl<E: crate::hal::Error, M: crate::hal::Error> StepError<E, M> {
@@ -247,7 +254,7 @@ impl<E: crate::hal::Error, M: crate::hal::Error> StepError<E, M> {
         match self {
             StepError::Encoders(e) => e.kind(),
             StepError::Motors(e) => e.kind(),
-            StepError::InvalidDt | StepError::NotReady => ErrorKind::Other,
+            StepError::InvalidDt | StepError::NotReady | StepError::Motion(_) => ErrorKind::Other,
         }
     }
 }
@@ -258,6 +265,7 @@ impl<E: core::fmt::Debug, M: core::fmt::Debug> core::fmt::Display for StepError<
             StepError::Encoders(e) => write!(f, "encoders: {e:?}"),
             StepError::Motors(e) => write!(f, "motors: {e:?}"),
             StepError::InvalidDt => f.write_str("dt is not a finite positive number of seconds"),
+            StepError::Motion(e) => write!(f, "the step's motion was refused: {e}"),
             StepError::NotReady => {
                 f.write_str("the app has not been reset since it was configured")
             }
@@ -527,12 +535,21 @@ impl<const N: usize, const L: usize, const W: usize, A: Arith> App<N, L, W, A> {
                 return Err(StepError::Encoders(e));
             }
         };
+        let odometry = self.odometry;
         let motion =
             self.odometry
                 .update(&self.config.robot, counts, self.config.filter.integration);
         let t0 = self.clock_now();
-        // Tick differences are integers times finite constants: finite.
-        let _ = self.filter.predict(motion, &mut self.rng);
+        // Tick differences are integers times finite constants: finite; but
+        // a fixed-point filter takes only so much motion a step
+        // (`FilterError::OutOfRange`, before anything moves). Then the step
+        // is refused whole: the odometry forgets these counts too.
+        if let Err(e) = self.filter.predict(motion, &mut self.rng) {
+            self.odometry = odometry;
+            let _ = motors.set_wheel_speeds(WheelSpeeds::STOP);
+            core_log!(warn, "step {}: motion refused", self.steps + 1);
+            return Err(StepError::Motion(e));
+        }
         let t1 = self.clock_now();
 
         let sensor_error = match sensor.read_detections(&mut self.detections) {

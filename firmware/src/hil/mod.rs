@@ -47,7 +47,7 @@ mod replay;
 mod wire;
 
 pub use adapter::step_app;
-pub use node::HilNode;
+pub use node::{HilNode, INVALID_MOTION};
 pub use replay::{ReplayEncoders, ReplayMotors, ReplaySensor};
 pub use wire::{
     app_config, arithmetic, detection, landmark, plan_index, wire_config, wire_detection,

@@ -7,7 +7,7 @@
 
 use super::adapter::step_app;
 use super::wire::{app_config, arithmetic, landmark};
-use crate::app::{App, ConfigError};
+use crate::app::{App, ConfigError, StepError};
 use crate::driver::{Plan, Segment};
 use crate::filter::{Arith, Float};
 use crate::hal::MAX_DETECTIONS;
@@ -19,6 +19,11 @@ use hil_protocol::{
     LANDMARKS_PER_MSG, MAX_FRAME_LEN, PARTICLES_PER_CHUNK, PROTOCOL_VERSION, SEGMENTS_PER_MSG,
     WAYPOINTS_PER_MSG,
 };
+
+/// `InvalidConfig`'s detail for a step whose odometry the filter cannot
+/// take (SPEC.md §4): more motion in one step than a fixed-point filter's
+/// range (`filter::fixed_point::MAX_STEP_M`).
+pub const INVALID_MOTION: u32 = 1;
 
 /// A plan being received in pieces.
 #[derive(Clone, Debug)]
@@ -601,6 +606,10 @@ impl<const N: usize, const L: usize, const W: usize, A: Arith> Node<N, L, W, A> 
                 self.last_output = Some(wire);
                 self.send(&DeviceMsg::StepOutput(wire), out)
             }
+            // The filter cannot take the step's motion (a fixed-point
+            // filter's range): the step's inputs were refused, and nothing
+            // changed.
+            Err(StepError::Motion(_)) => self.error(ErrorCode::InvalidConfig, INVALID_MOTION, out),
             Err(_) => self.error(ErrorCode::Internal, input.seq, out),
         }
     }

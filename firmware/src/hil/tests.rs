@@ -189,6 +189,42 @@ fn the_hello_names_the_arithmetic_and_a_fixed_node_steps() {
     assert_eq!(n, 200);
 }
 
+/// A step with more motion than the fixed-point filter takes is refused
+/// with a clear error and changes nothing: sent again with sane counts, the
+/// node goes on exactly as a node that never saw it.
+#[test]
+fn a_motion_out_of_the_fixed_range_is_refused_and_changes_nothing() {
+    let mut hit: HilNode<256, 16, 8, Fixed> = HilNode::new();
+    set_up(&mut hit);
+    let mut clean = hit.clone();
+    for seq in 1..=3 {
+        let a = talk(&mut hit, &step(seq, 10 * seq as i32));
+        assert_eq!(a, talk(&mut clean, &step(seq, 10 * seq as i32)));
+    }
+    // A million ticks in a step: hundreds of metres.
+    assert_eq!(
+        talk(&mut hit, &step(4, 1_000_000)),
+        [DeviceMsg::Error {
+            code: ErrorCode::InvalidConfig,
+            detail: INVALID_MOTION,
+        }]
+    );
+    for seq in 4..=6 {
+        let a = talk(&mut hit, &step(seq, 10 * seq as i32));
+        assert!(matches!(a[..], [DeviceMsg::StepOutput(_)]), "{a:?}");
+        assert_eq!(
+            a,
+            talk(&mut clean, &step(seq, 10 * seq as i32)),
+            "step {seq}"
+        );
+    }
+    // The float filter takes any finite motion.
+    let mut float = Node::new();
+    set_up(&mut float);
+    let a = talk(&mut float, &step(1, 1_000_000));
+    assert!(matches!(a[..], [DeviceMsg::StepOutput(_)]), "{a:?}");
+}
+
 #[test]
 fn a_session_steps_and_answers_in_order() {
     let mut node = Node::new();
