@@ -32,7 +32,7 @@ pub use fixed::{Fixed, I16F16};
 /// The fixed-point formats' limits and integer kernels.
 pub mod fixed_point {
     pub use super::fixed::{
-        atan2_turns, sin_cos_q14, MAX_SIGMA_M, MAX_SIGMA_RAD, MAX_STEP_M, RANGE_M,
+        atan2_turns, sin_cos_q14, sin_cos_q14_fine, MAX_SIGMA_M, MAX_SIGMA_RAD, MAX_STEP_M, RANGE_M,
     };
 }
 

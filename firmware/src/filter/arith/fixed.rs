@@ -19,9 +19,11 @@
 //!   subtraction of binary angles, and the penalty `min(e² / 2σ², −floor)`
 //!   in Q12 nats by one multiply with the pass's constants
 //!   ([`FixedPass`]). Float's innovation is `sin² e` (`2 − sin² e` behind);
-//!   this one is `e²` itself (the two agree to `e⁴/3`, below the floor), and
-//!   without a floor (progressive-correction stages) it is capped at `2`,
-//!   float's largest. Class-only detections and the camera terms run the
+//!   this one is `e²` itself (the two agree to `e⁴/3`, below the floor);
+//!   without a floor (progressive-correction stages, where large
+//!   innovations are scored, not floored) it is float's own `sin² e` /
+//!   `2 − sin² e`, from the sine table interpolated
+//!   ([`sin_cos_q14_fine`]). Class-only detections and the camera terms run the
 //!   float code on the lanes' `f32` views.
 //!
 //! What stays `f32`, reading the lanes through their views: log-weights,
@@ -113,6 +115,12 @@ pub struct FixedPass {
     k: u32,
     s1: u32,
     s2: u32,
+    /// Without a floor (a progressive-correction stage): the penalty is
+    /// float's generalised innovation `inv2var · g(e)` (`g = sin² e` ahead,
+    /// `2 − sin² e` behind: [`innovation_sq`](super::super::measurement::innovation_sq)),
+    /// `(g_Q28 · kn) >> 32`, `kn = inv2var · 2¹⁶`; `None` with a floor
+    /// (`e²`, capped, as above: the two agree to `e⁴/3` below the floor).
+    kn: Option<u64>,
 }
 
 impl FixedPass {
@@ -180,6 +188,7 @@ impl FixedPass {
             k: kf.min(65_535.0) as u32,
             s1,
             s2,
+            kn: (floor == f32::NEG_INFINITY).then(|| (inv2var * 65_536.0) as u64),
         }
     }
 
@@ -189,6 +198,9 @@ impl FixedPass {
     /// update, `s1` is about 5), else in 64 (a stage without a floor).
     #[inline(always)]
     fn penalty(&self, e: u32) -> i32 {
+        if let Some(kn) = self.kn {
+            return self.stage_penalty(e, kn);
+        }
         let e16 = (e as i32) >> 16;
         let sq = (e16 * e16) as u32;
         let shift = self.s1 + self.s2;
@@ -201,6 +213,19 @@ impl FixedPass {
         } else {
             ((u64::from(sq) * u64::from(self.k)) >> shift) as i32
         }
+    }
+
+    /// A stage's penalty (no floor): `inv2var · g(e)` in Q12 nats, `g` as
+    /// float's (`sin² e` ahead, `2 − sin² e` behind), `sin` interpolated
+    /// in the table; capped at `cap` (float's `2 · inv2var`, or what the
+    /// sums can hold).
+    #[inline(never)]
+    fn stage_penalty(&self, e: u32, kn: u64) -> i32 {
+        let (s, c) = sin_cos_q14_fine(e);
+        let s2 = (s * s) as u32;
+        let g = if c > 0 { s2 } else { (2u32 << 28) - s2 };
+        let p = (u64::from(g) * kn) >> 32;
+        (p.min(self.cap as u64)) as i32
     }
 }
 
@@ -394,6 +419,22 @@ pub fn sin_cos_q14(a: u32) -> (i32, i32) {
     (i32::from(SIN_Q14[i & mask]), i32::from(SIN_Q14[j]))
 }
 
+/// `(sin, cos)` of a binary angle in Q14, interpolated linearly between the
+/// table's 4096 entries (worst error about 3·10⁻⁷, below Q14's last place).
+#[inline(always)]
+pub fn sin_cos_q14_fine(a: u32) -> (i32, i32) {
+    let shift = 32 - SIN_BITS;
+    let i = (a >> shift) as usize;
+    let f = ((a >> (shift - 16)) & 0xFFFF) as i32;
+    let mask = (1 << SIN_BITS) - 1;
+    let at = |i: usize| i32::from(SIN_Q14[i & mask]);
+    let lerp = |i: usize| {
+        let (a, b) = (at(i), at(i + 1));
+        a + (((b - a) * f + (1 << 15)) >> 16)
+    };
+    (lerp(i), lerp(i + (1 << (SIN_BITS - 2))))
+}
+
 /// `atan(2⁻ᵏ)` in binary-angle turns, computed at compile time.
 static ATAN_TURNS: [u32; CORDIC_STEPS] = atan_table();
 
@@ -512,6 +553,15 @@ mod tests {
         let inv2var = 0.5 / (sigma * sigma);
         for (floor, cap) in [(-6.0f32, 6.0f32), (f32::NEG_INFINITY, 2.0 * inv2var)] {
             let p = FixedPass::from_consts(inv2var, floor);
+            // Without a floor, float's generalised innovation.
+            let g = |e: f32| {
+                let s2 = e.sin() * e.sin();
+                if e.cos() > 0.0 {
+                    s2
+                } else {
+                    2.0 - s2
+                }
+            };
             for e in [
                 0.0f32,
                 0.1 * sigma,
@@ -522,7 +572,11 @@ mod tests {
                 3.0,
             ] {
                 let got = p.penalty(turns(e)) as f32 / 4096.0;
-                let want = (inv2var * e * e).min(cap);
+                let want = if floor > f32::NEG_INFINITY {
+                    (inv2var * e * e).min(cap)
+                } else {
+                    inv2var * g(e)
+                };
                 assert!(
                     (got - want).abs() <= 0.004 * want + 0.001,
                     "e {e}: {got} vs {want}"
