@@ -188,7 +188,7 @@ impl FixedPass {
             k: kf.min(65_535.0) as u32,
             s1,
             s2,
-            kn: (floor == f32::NEG_INFINITY).then(|| (inv2var * 65_536.0) as u64),
+            kn: (floor == f32::NEG_INFINITY).then_some((inv2var * 65_536.0) as u64),
         }
     }
 
