@@ -195,6 +195,9 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     /// detections (infinite before the first).
     w_lost: f32,
     spread: f32,
+    /// The offset to the better pose the refinement's local search found in
+    /// the last update, and how many updates in a row found it there.
+    search: Option<([f32; 3], u8)>,
 }
 
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
@@ -220,6 +223,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             class_only: false,
             w_lost: LOST_REFERENCE,
             spread: f32::INFINITY,
+            search: None,
         }
     }
 
@@ -299,6 +303,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.class_only = false;
         self.w_lost = LOST_REFERENCE;
         self.spread = f32::INFINITY;
+        self.search = None;
     }
 
     /// Spreads `n` equally weighted particles uniformly over the bounds, with

@@ -122,6 +122,41 @@ pub const MIN_DETECTIONS_TO_DISAGREE: usize = 4;
 /// than the cloud's by more than this, nats.
 pub const TRACK_WINS_NATS: f32 = 1.0;
 
+/// The cloud is moved to a pose nearby that the update's known-id
+/// detections fit better than its mean by more than this, nats (a search
+/// from the mean finds the single-step fit, which at the right pose gains
+/// about `χ²₃ / 2` ≈ 1.5 nats on the mean; a cloud a metre off loses tens).
+pub const LOCAL_WINS_NATS: f32 = 8.0;
+
+/// … and moved there at once if it fits better by more than this many
+/// outlier floors (no single detection, a landmark passed at arm's length
+/// say, can gain more than one floor), …
+pub const LOCAL_JUMP_FLOORS: f32 = 3.0;
+
+/// … or after this many updates in a row found it, each within
+/// [`LOCAL_AGAIN_M`] (in x and in y) of the last one's offset.
+pub const LOCAL_STEPS: u8 = 3;
+
+/// See [`LOCAL_STEPS`], metres.
+pub const LOCAL_AGAIN_M: f32 = 0.3;
+
+/// The local search's least-squares iterations at most (a kidnapped
+/// robot's pose can be tens of metres from the mean), …
+pub const LOCAL_ITERATIONS: usize = 8;
+
+/// … stopping once a step moves the pose by less than this, metres
+/// (`|dx| + |dy|`).
+pub const LOCAL_CONVERGED_M: f32 = 0.01;
+
+/// A cloud moved by the local search is widened to this many times the
+/// found pose's σ (per axis), if narrower.
+pub const LOCAL_SPREAD: f32 = 2.0;
+
+/// What the local search's prior adds to the cloud's covariance
+/// (`[xx, xy, xθ, yy, yθ, θθ]`): a metre in position, 0.1 rad in heading,
+/// so the search reaches a mode a metre or two away.
+pub const LOCAL_PRIOR: [f32; 6] = [1.0, 0.0, 0.0, 1.0, 0.0, 0.01];
+
 /// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
 /// `[xx, xy, xθ, yy, yθ, θθ]`.
 type Sym = [f32; 6];
@@ -222,6 +257,23 @@ type Target5 = (f32, f32, f32, f32, f32);
 /// [`Targets`] (in order) are its candidates, and its wrong-match density
 /// (for the covariance, [`observed_cov`]).
 type Groups = heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }>;
+
+/// How many of the known-id detections `assoc` fall inside the squared
+/// innovation `gate` at `p`, and the sum of their squared innovations.
+fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
+    let (mut inside, mut sum) = (0usize, 0.0f32);
+    for a in assoc {
+        if let Target::Known { x, y } = a.target {
+            let e = wrap(a.bearing - bearing_from(p, x, y));
+            let e2 = e * e;
+            if e2 <= gate {
+                inside += 1;
+            }
+            sum += e2;
+        }
+    }
+    (inside, sum)
+}
 
 /// `x − m` with the heading wrapped.
 fn diff(x: Pose, m: Pose) -> [f32; 3] {
@@ -334,6 +386,39 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let concentrated = cloud.position_sigma() < REFINE_BELOW_M
             && cloud.heading_sigma() < REFINE_BELOW_RAD
             && cloud.pose.is_finite();
+        let found = if concentrated {
+            self.local_search(&cloud, assoc, map)
+        } else {
+            None
+        };
+        // A pose found again and again at the same offset, or found once by
+        // a margin no single odd detection can give: the cloud is stuck on
+        // a worse fit (a tight cloud cannot diffuse to it), and moves there.
+        let (jump, again) = (
+            self.config.outlier_floor() * -LOCAL_JUMP_FLOORS,
+            LOCAL_AGAIN_M,
+        );
+        self.search = match (found, self.search) {
+            (Some((p, gain)), prev) => {
+                let d = diff(p.pose, cloud.pose);
+                let near = kernel::max(again, 0.5 * kernel::max(d[0].abs(), d[1].abs()));
+                let count = match prev {
+                    Some((q, k)) if (q[0] - d[0]).abs() < near && (q[1] - d[1]).abs() < near => {
+                        k.saturating_add(1)
+                    }
+                    _ => 1,
+                };
+                if count >= LOCAL_STEPS || !(gain <= jump) {
+                    self.move_cloud(&cloud, &p);
+                    self.search = None;
+                    self.track = None;
+                    return;
+                } else {
+                    Some((d, count))
+                }
+            }
+            (None, _) => None,
+        };
         if !concentrated || report.injected > 0 || report.reinitialised {
             self.track = None;
             return;
@@ -390,19 +475,151 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         {
             return false;
         }
+        self.known_fit(track, assoc) > self.known_fit(cloud, assoc) + TRACK_WINS_NATS
+    }
+
+    /// The floored log-likelihood of the update's known-id detections at
+    /// `p` (the particles' robust measurement model).
+    fn known_fit(&self, p: Pose, assoc: &[Assoc]) -> f32 {
         let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
         let floor = self.config.outlier_floor();
-        let ll = |p: Pose| {
-            let mut sum = 0.0f32;
+        let mut sum = 0.0f32;
+        for a in assoc {
+            if let Target::Known { x, y } = a.target {
+                let e = wrap(a.bearing - (math::atan2(y - p.y, x - p.x) - p.theta));
+                sum += kernel::max(-inv2var * e * e, floor);
+            }
+        }
+        sum
+    }
+
+    /// A pose near the concentrated cloud's mean that this update's
+    /// known-id detections (at least [`MIN_DETECTIONS_TO_DISAGREE`], all
+    /// with ids) fit better than the mean by [`LOCAL_WINS_NATS`], if one of
+    /// them is beyond the gate at the mean (see the module docs).
+    ///
+    /// The search is the least-squares fit of every detection, ungated,
+    /// from the mean under a weak prior (the cloud's covariance widened by
+    /// [`LOCAL_PRIOR`]), then the refinement's gated Gauss–Newton update
+    /// from there (so an outlier that pulled the fit is left out again).
+    fn local_search<const L: usize>(
+        &self,
+        cloud: &Estimate,
+        assoc: &[Assoc],
+        map: &Map<L>,
+    ) -> Option<(Estimate, f32)> {
+        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
+            || !assoc
+                .iter()
+                .all(|a| matches!(a.target, Target::Known { .. }))
+        {
+            return None;
+        }
+        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
+        let floor = self.config.outlier_floor();
+        let gate = if floor > f32::NEG_INFINITY {
+            kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
+        } else {
+            GATE_SIGMAS_SQ
+        } * var;
+        let m = cloud.pose;
+        // Worth a search when a detection is beyond the gate at the mean
+        // or the squared innovations sum to more than their expectation
+        // (one bearing variance each).
+        let (inside, sum) = known_inside(m, assoc, gate);
+        let beyond = inside < assoc.len();
+        let poor = sum > assoc.len() as f32 * var;
+        if !(beyond || poor) {
+            return None;
+        }
+        let mut wide = cloud.cov;
+        for (v, w) in wide.iter_mut().zip(&LOCAL_PRIOR) {
+            *v += *w;
+        }
+        let info0 = inverse(&wide)?;
+        let inv_var = 1.0 / var;
+        let mut x = m;
+        for _ in 0..LOCAL_ITERATIONS {
+            let mut info = info0;
+            let mut g = mul_vec(&info0, diff(m, x));
             for a in assoc {
-                if let Target::Known { x, y } = a.target {
-                    let e = wrap(a.bearing - (math::atan2(y - p.y, x - p.x) - p.theta));
-                    sum += kernel::max(-inv2var * e * e, floor);
+                let Target::Known { x: lx, y: ly } = a.target else {
+                    continue;
+                };
+                let (dx, dy) = (lx - x.x, ly - x.y);
+                let r2 = dx * dx + dy * dy;
+                if r2.is_nan() || r2 <= 0.0 {
+                    continue;
+                }
+                let h = [dy / r2, -dx / r2, -1.0];
+                let e = wrap(a.bearing - bearing_from(x, lx, ly));
+                for (v, hh) in info.iter_mut().zip(&outer(h)) {
+                    *v += *hh * inv_var;
+                }
+                for (gi, hi) in g.iter_mut().zip(&h) {
+                    *gi += *hi * e * inv_var;
                 }
             }
-            sum
+            let step = mul_vec(&inverse(&info)?, g);
+            x = Pose {
+                x: x.x + step[0],
+                y: x.y + step[1],
+                theta: kernel::wrap(x.theta + step[2]),
+            };
+            if step[0].abs() + step[1].abs() < LOCAL_CONVERGED_M {
+                break;
+            }
+        }
+        let polished = self.gauss_newton(
+            Estimate {
+                pose: x,
+                cov: wide,
+                n_eff: cloud.n_eff,
+            },
+            assoc,
+            map,
+        )?;
+        // The pose found must explain the step as a right pose does (all
+        // but the odd outlier inside the gate), not only better than the
+        // mean: a cloud a kidnapping left behind fits nothing nearby, and
+        // moving it to the least bad pose would only hold off the lost
+        // test.
+        if 4 * known_inside(polished.pose, assoc, gate).0 < 3 * assoc.len() {
+            return None;
+        }
+        let wins = LOCAL_WINS_NATS;
+        let gain = self.known_fit(polished.pose, assoc) - self.known_fit(m, assoc);
+        (polished.pose.is_finite() && gain > wins).then_some((polished, gain))
+    }
+
+    /// Moves the cloud (moments `cloud`) onto the pose the local search
+    /// found (`to`, with its one-update covariance): centred on its mean and
+    /// widened, per axis, to [`LOCAL_SPREAD`] times its σ if narrower, so
+    /// the particles, not the search's single update, settle the pose.
+    fn move_cloud(&mut self, cloud: &Estimate, to: &Estimate) {
+        let scale = |have: f32, want: f32| {
+            let (have, want) = (math::sqrt(have), LOCAL_SPREAD * math::sqrt(want));
+            if have > 0.0 && want > have {
+                want / have
+            } else {
+                1.0
+            }
         };
-        ll(track) > ll(cloud) + TRACK_WINS_NATS
+        let (kx, ky, kt) = (
+            scale(cloud.cov[0], to.cov[0]),
+            scale(cloud.cov[3], to.cov[3]),
+            scale(cloud.cov[5], to.cov[5]),
+        );
+        let (c, p) = (cloud.pose, to.pose);
+        for i in 0..self.len {
+            let x = A::pos_f32(self.x[i]);
+            let y = A::pos_f32(self.y[i]);
+            let t = A::angle_f32(self.th[i]);
+            self.x[i] = A::pos(p.x + kx * (x - c.x));
+            self.y[i] = A::pos(p.y + ky * (y - c.y));
+            self.th[i] = A::angle(kernel::wrap(p.theta + kt * kernel::wrap(t - c.theta)));
+        }
+        self.cached = None;
     }
 
     /// Moves every particle by `d` (x, y, heading).
