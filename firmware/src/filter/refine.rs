@@ -142,7 +142,7 @@ pub const LOCAL_AGAIN_M: f32 = 0.3;
 
 /// The local search's least-squares iterations at most (a kidnapped
 /// robot's pose can be tens of metres from the mean), …
-pub const LOCAL_ITERATIONS: usize = 8;
+pub const LOCAL_ITERATIONS: usize = 3;
 
 /// … stopping once a step moves the pose by less than this, metres
 /// (`|dx| + |dy|`).
