@@ -67,6 +67,10 @@ fn margin(scenario: &str) -> f64 {
     }
 }
 
+/// Issue 15's target for the kidnapping: back under 1 m within this many
+/// steps in every run.
+const MAX_RECOVERY_STEPS: u32 = 20;
+
 const SCENARIOS: [&str; 7] = [
     "default",
     "obs-one",
@@ -143,6 +147,17 @@ fn check(with_floors: bool) {
                 st.name,
                 st.pooled_heading.ratio()
             ));
+        }
+        // A kidnapped robot is back under 1 m within 20 steps in every run
+        // (17 at most on these seeds; seed 1010 took 31 before the
+        // refinement's local search).
+        if let Some(k) = &st.kidnap {
+            if k.max.is_none_or(|m| m > MAX_RECOVERY_STEPS) {
+                missed.push(format!(
+                    "{}: slowest recovery {:?} steps, want ≤ {MAX_RECOVERY_STEPS}",
+                    st.name, k.max
+                ));
+            }
         }
         // Every run converges to the right pose (fov-60: all but one).
         let allowed_misses = usize::from(st.name == "fov-60");
