@@ -54,7 +54,24 @@
 //! mean with the covariance of either being right (`½ Pc + ½ (Pt + d dᵀ)`
 //! about the cloud's mean, `d` the difference): a cloud short of distinct
 //! samples can be far tighter than its error, and the track would
-//! otherwise inherit that. An update in which fewer than half of the
+//! otherwise inherit that.
+//!
+//! A concentrated cloud can also be sure of a pose a metre off (after a
+//! kidnapping, the cloud that re-converged from the injected particles),
+//! and the track, started from it, with it. So with known ids each update
+//! whose detections fit the cloud's mean poorly searches nearby: the
+//! least-squares fit of every detection from the mean under a weak prior,
+//! then the gated Gauss–Newton update from there. If the pose found
+//! explains the step as a right pose does (three quarters of the
+//! detections inside the gate) and fits it better than the mean by
+//! [`LOCAL_WINS_NATS`], and either by more than [`LOCAL_JUMP_FLOORS`]
+//! outlier floors or in [`LOCAL_STEPS`] updates in a row at about the same
+//! offset, the cloud is moved onto it and widened to [`LOCAL_SPREAD`]
+//! times its σ, and the track restarts from the cloud. (With a
+//! kidnapping's evidence the search finds the new pose tens of metres away
+//! in one update.)
+//!
+//! An update in which fewer than half of the
 //! detections agree with the track (a step of mostly confused colours and
 //! outliers) leaves it at its prediction; it used to restart it from the
 //! cloud, with the cloud's covariance, and an impoverished cloud then set
@@ -134,14 +151,15 @@ pub const LOCAL_WINS_NATS: f32 = 8.0;
 pub const LOCAL_JUMP_FLOORS: f32 = 3.0;
 
 /// … or after this many updates in a row found it, each within
-/// [`LOCAL_AGAIN_M`] (in x and in y) of the last one's offset.
+/// [`LOCAL_AGAIN_M`] or half the offset, whichever is more (in x and in
+/// y), of the last one's offset.
 pub const LOCAL_STEPS: u8 = 3;
 
 /// See [`LOCAL_STEPS`], metres.
 pub const LOCAL_AGAIN_M: f32 = 0.3;
 
-/// The local search's least-squares iterations at most (a kidnapped
-/// robot's pose can be tens of metres from the mean), …
+/// The local search's least-squares iterations at most (8 recovered
+/// no faster on seeds 1–200 and 1001–1200 and pooled worse), …
 pub const LOCAL_ITERATIONS: usize = 3;
 
 /// … stopping once a step moves the pose by less than this, metres
@@ -408,7 +426,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                     }
                     _ => 1,
                 };
-                if count >= LOCAL_STEPS || !(gain <= jump) {
+                if count >= LOCAL_STEPS || gain > jump {
                     self.move_cloud(&cloud, &p);
                     self.search = None;
                     self.track = None;
@@ -495,8 +513,10 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 
     /// A pose near the concentrated cloud's mean that this update's
     /// known-id detections (at least [`MIN_DETECTIONS_TO_DISAGREE`], all
-    /// with ids) fit better than the mean by [`LOCAL_WINS_NATS`], if one of
-    /// them is beyond the gate at the mean (see the module docs).
+    /// with ids) fit better than the mean by [`LOCAL_WINS_NATS`], with the
+    /// gain; searched for when one of them is beyond the gate at the mean
+    /// or their squared innovations there sum to more than one bearing
+    /// variance each (see the module docs).
     ///
     /// The search is the least-squares fit of every detection, ungated,
     /// from the mean under a weak prior (the cloud's covariance widened by
