@@ -622,9 +622,11 @@ fn the_prior_mass_follows_every_change_of_the_weights() {
             Pose::new(-4.0, 3.0, 2.0)
         };
         pf.predict(Motion::ZERO, &mut r).unwrap();
-        let rep = pf
-            .update(&detections_from(&map, pose, step % 2 == 0), &map, &mut r)
-            .unwrap();
+        // Colours only after the kidnapping: with ids the refinement's
+        // local search would move the cloud at once, leaving no injection
+        // or progressive correction to check.
+        let dets = detections_from(&map, pose, step < 30 && step % 2 == 0);
+        let rep = pf.update(&dets, &map, &mut r).unwrap();
         injected += rep.injected;
         staged += u32::from(rep.stages > 0);
         check(&pf, "after an update");
