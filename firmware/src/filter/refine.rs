@@ -34,6 +34,11 @@
 //! colour that no detection of its own colour claims (each of which enters
 //! too, with its own probability): a wrong, confused or ambiguous match
 //! does not count as a certain one, in the estimate or in its covariance.
+//! For a colour-only detection the outlier density is the one the
+//! detection model gives against a right match (see
+//! `class_outlier_density`): an outlier falls in the view, not the whole
+//! circle, takes any colour, and competes with one of the landmarks in
+//! view, not with a known one.
 //! The covariance reported and carried is the inverse of the mixture's
 //! *observed* information at the estimate (see `observed_cov`): the
 //! Gauss–Newton information less what the association itself would have
@@ -243,6 +248,33 @@ fn match_weight(g: f32, others: f32) -> f32 {
     } else {
         1.0
     }
+}
+
+/// The density of an outlier against a colour-only detection's right
+/// match, relative to the right match's peak, with `in_view` landmarks in
+/// view. A detection is an outlier with probability `π = outlier_prob`, its
+/// bearing then uniform over the view's width `W` and its colour any of
+/// the [`Class::COUNT`](crate::map::Class::COUNT) with equal chance; else
+/// it comes from one of the `K` landmarks in view, each alike, in its own
+/// colour with probability `1 − c`. Against the right landmark's term
+/// `(1 − π)(1 − c)/K · N(e; 0, σ²)` at its peak that is
+///
+/// `ρ = π/(1 − π) · K σ√(2π) / (Class::COUNT · (1 − c) · W)`,
+///
+/// which is [`FilterConfig::outlier_floor`](super::FilterConfig::outlier_floor)'s
+/// density (the full circle, one source) times `K · 2π / (Class::COUNT ·
+/// (1 − c) · W)`: with 90° of view and ten landmarks in it, about fifteen
+/// times as large. 0 without an outlier probability.
+fn class_outlier_density(config: &super::FilterConfig, in_view: usize) -> f32 {
+    let p = config.outlier_prob;
+    if p <= 0.0 {
+        return 0.0;
+    }
+    let width = 2.0 * config.fov_half_rad.min(math::PI);
+    let sources = in_view.max(1) as f32;
+    let colours = crate::map::Class::COUNT as f32;
+    let right = (1.0 - p) * (1.0 - config.class_confusion) / sources;
+    (p / (colours * width)) * (config.bearing_sigma_rad * math::sqrt(math::TAU)) / right
 }
 
 /// `v vᵀ`, upper triangle row by row (a [`Sym`]).
@@ -457,10 +489,19 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let mut near: [[Option<(f32, u16)>; 3]; crate::hal::MAX_DETECTIONS] =
             [[None; 3]; crate::hal::MAX_DETECTIONS];
         let class_only = assoc.iter().any(|a| matches!(a.target, Target::Class(_)));
+        // A colour-only detection's wrong-match density (see
+        // [`class_outlier_density`]), from the landmarks in view at `at`.
+        let mut rho_class = rho;
         if class_only {
+            let half = self.config.fov_half_rad;
+            let mut in_view = 0usize;
             for (b, l) in from.iter_mut().zip(map.iter()) {
                 *b = bearing_from(at, l.x, l.y);
+                if wrap(*b).abs() <= half {
+                    in_view += 1;
+                }
             }
+            rho_class = class_outlier_density(&self.config, in_view);
             for (a, n) in assoc.iter().zip(near.iter_mut()) {
                 let Target::Class(class) = a.target else {
                     continue;
@@ -541,12 +582,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                         (other, go, g1 + g2, confused),
                     ] {
                         if let Some(l) = t.and_then(|(_, j)| lms.get(usize::from(j))) {
-                            let w = match_weight(gt, rest + rho);
+                            let w = match_weight(gt, rest + rho_class);
                             let _ = targets.push((l.x, l.y, a.bearing, w, odds));
                             count += 1;
                         }
                     }
-                    let _ = groups.push((count, rho));
+                    let _ = groups.push((count, rho_class));
                     agreeing += 1;
                 }
             }
@@ -751,6 +792,37 @@ mod tests {
         let rho = kernel::exp_neg(-2.0);
         assert!(match_weight(kernel::exp_neg(0.0), rho) > 0.85);
         assert!(match_weight(kernel::exp_neg(-6.0), rho) < 0.05);
+    }
+
+    #[test]
+    fn a_colour_outlier_is_as_dense_as_its_view_and_sources_make_it() {
+        use crate::filter::FilterConfig;
+        let cam = FilterConfig {
+            fov_half_rad: 0.25 * math::PI,
+            class_confusion: 0.1,
+            ..FilterConfig::default()
+        };
+        let floor = kernel::exp_neg(cam.outlier_floor());
+        // 90° of view, ten landmarks in it: ten sources, a quarter of the
+        // circle, a third of the outliers in the detection's colour, and
+        // 0.9 of the genuine ones in their own: 10 · 4 / (3 · 0.9) times
+        // the full-circle, one-source density.
+        let r = class_outlier_density(&cam, 10) / floor;
+        assert!((r - 40.0 / 2.7).abs() < 1e-3, "{r}");
+        // All round, one landmark, no confusion: the colour alone, a third.
+        let all = FilterConfig::default();
+        let r = class_outlier_density(&all, 1) / kernel::exp_neg(all.outlier_floor());
+        assert!((r - 1.0 / 3.0).abs() < 1e-4, "{r}");
+        // No landmark in view counts as one source; no outliers, none.
+        assert_eq!(
+            class_outlier_density(&all, 0),
+            class_outlier_density(&all, 1)
+        );
+        let none = FilterConfig {
+            outlier_prob: 0.0,
+            ..FilterConfig::default()
+        };
+        assert_eq!(class_outlier_density(&none, 10), 0.0);
     }
 
     #[test]
