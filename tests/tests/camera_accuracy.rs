@@ -55,8 +55,8 @@ struct Thresholds {
 
 /// Issue 17's targets (see above). Not met yet on these seeds: camera-90-noisy
 /// (seed 7 settled about 2.5 m from the true pose with a tight cloud:
-/// 3.77 % of its steps confidently wrong, 86.9 % of converged steps inside
-/// the 99 % ellipse) and camera-120-noisy (93.2 %); the other four
+/// 4.85 % of its steps confidently wrong, 88.5 % of converged steps inside
+/// the 99 % ellipse) and camera-120-noisy (93.1 %); the other four
 /// scenarios meet every target here.
 const TARGETS: Thresholds = Thresholds {
     right_per_scenario: 0.9,
@@ -70,26 +70,25 @@ const TARGETS: Thresholds = Thresholds {
 /// What the camera filter achieves today on these seeds, less a margin: a
 /// floor that fails on any change that loses ground. Today (the look-around
 /// of `firmware::app::drive`, the refined estimate of
-/// `firmware::filter::refine` with its match probabilities, the observed
-/// information of the match mixture as its covariance, its covariance on
-/// disagreement and its prediction kept through a step that disagrees with
-/// it, and the encoder model's motion noise): five scenarios 10 of 10 right
-/// by step 300 with at most 0.14 % of their steps confidently wrong;
-/// camera-90-noisy 9 of 10, its seed 7 settled about 2.5 m from the true
-/// pose with a tight cloud (3.77 % of its steps confidently wrong), no run
-/// off the map, at least 86.9 % of converged steps inside the ellipse
-/// (camera-90-noisy; camera-120-noisy 93.2 %, camera-180-noisy 95.0 %, the
-/// clean ones 96.8–99.8 %). Over seeds 1001–1200 (docs/ACCURACY.md, "Issue
-/// 17, phase 5") camera-90-noisy is confidently wrong in 0.77 % of its
-/// steps: seed 7 is the ten-seed sample's bad draw, and the floor holds it
-/// where it is.
+/// `firmware::filter::refine` with its match probabilities, a colour-only
+/// detection's outlier density from the view and the landmarks in it, the
+/// observed information of the match mixture as its covariance, its
+/// covariance on disagreement and its prediction kept through a step that
+/// disagrees with it, and the encoder model's motion noise): five scenarios
+/// 10 of 10 right by step 300; camera-90-noisy 9 of 10, its seed 7 settled
+/// about 2.5 m from the true pose with a tight cloud (4.85 % of its steps
+/// confidently wrong; 3.77 % before the colour outlier density of issue
+/// 17's phase 6, which over seeds 1001–1200 took the scenario from 0.98 to
+/// 0.86 %), no run off the map, at least 88.5 % of converged steps inside
+/// the ellipse (camera-90-noisy; camera-120-noisy 93.1 %). Seed 7 is the
+/// ten-seed sample's bad draw, and the floor holds it where it is.
 const FLOOR: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 59.0 / 60.0,
     confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.85,
-    wrong_exceptions: &[("camera-90-noisy", 0.04)],
+    consistent_min: 0.88,
+    wrong_exceptions: &[("camera-90-noisy", 0.05)],
 };
 
 fn camera_stats() -> Vec<ScenarioStats> {
