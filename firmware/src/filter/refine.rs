@@ -567,13 +567,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         {
             return None;
         }
-        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
-        let floor = self.config.outlier_floor();
-        let gate = if floor > f32::NEG_INFINITY {
-            kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
-        } else {
-            GATE_SIGMAS_SQ
-        } * var;
+        let (var, gate) = self.bearing_gate();
         let m = cloud.pose;
         // Worth a search when a detection is beyond the gate at the mean
         // or the squared innovations sum to more than their expectation
@@ -832,6 +826,20 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         agreeing
     }
 
+    /// The bearing variance and the gate on a squared innovation: 16
+    /// variances, or less where the outlier floor explains a bearing
+    /// better (−2 · floor variances).
+    fn bearing_gate(&self) -> (f32, f32) {
+        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
+        let floor = self.config.outlier_floor();
+        let gate = if floor > f32::NEG_INFINITY {
+            kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
+        } else {
+            GATE_SIGMAS_SQ
+        } * var;
+        (var, gate)
+    }
+
     /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
     /// if fewer than half of the detections agree with the prior or the
     /// information is degenerate.
@@ -841,13 +849,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         assoc: &[Assoc],
         map: &Map<L>,
     ) -> Option<Estimate> {
-        let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
-        let floor = self.config.outlier_floor();
-        let gate = if floor > f32::NEG_INFINITY {
-            kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
-        } else {
-            GATE_SIGMAS_SQ
-        } * var;
+        let (var, gate) = self.bearing_gate();
         let m = prior.pose;
         let mut targets: Targets = heapless::Vec::new();
         let mut groups: Groups = heapless::Vec::new();
