@@ -329,8 +329,8 @@ pub struct App<const N: usize, const L: usize, const W: usize, A: Arith = Float>
     filter_clock: Option<fn() -> u64>,
     /// Clock units spent in the filter (predict, update, estimate).
     filter_time: u64,
-    /// Whether the detections of a step have been class-only in a view
-    /// narrower than all round (a camera robot), since the last reset.
+    /// Whether a step's detections have come from a view narrower than
+    /// all round (a camera robot, colours or ids), since the last reset.
     camera_view: bool,
     /// Whether a localised camera robot is looking around because its
     /// cloud spread ([`drive::LOOK_SPREAD_M`]).

@@ -1,5 +1,6 @@
 //! What the driving part of a step does: follow the plan, scan in place
-//! while a camera robot is lost or its cloud has spread (it looks around
+//! while a robot with a narrow view (a camera: colours or ids, less than
+//! all round) is lost or its cloud has spread (it looks around
 //! for landmarks before it drives on dead reckoning), or turn back when the
 //! next step would take the estimate's cloud off the map (the motion guard).
 
@@ -33,8 +34,8 @@ pub enum DriveMode {
     /// Following the plan (code 0).
     #[default]
     Tracking,
-    /// Turning in place to localise: a camera (colours, no ids, a view
-    /// narrower than all round) whose filter is not localised, or whose
+    /// Turning in place to localise: a camera (a view narrower than all
+    /// round, colours or ids) whose filter is not localised, or whose
     /// cloud has spread to [`LOOK_SPREAD_M`] (until it is back under
     /// [`LOOK_DONE_SPREAD_M`]) (code 1).
     Scanning,
@@ -89,15 +90,13 @@ impl<const N: usize, const L: usize, const W: usize, A: crate::filter::Arith> Ap
         dt_s: f32,
     ) -> (BodyCommand, DriveMode) {
         let closed_loop = matches!(self.driver.plan(), Plan::Random { .. } | Plan::Waypoints(_));
-        // A camera (colours, no ids) that is not localised turns in place to
-        // scan rather than chase waypoints from a pose it does not know (a
-        // view all round gains nothing by turning).
+        // A camera (a view narrower than all round, colours or ids) that is
+        // not localised turns in place to scan rather than chase waypoints
+        // from a pose it does not know (a view all round gains nothing by
+        // turning). With ids too: a narrow view drives for a hundred steps
+        // with no landmark in view, and the cloud spreads past a metre.
         let f = &self.config.filter;
-        if f.camera.enabled
-            && f.fov_half_rad < math::PI
-            && !self.detections.is_empty()
-            && self.detections.iter().all(|d| d.landmark_id.is_none())
-        {
+        if f.camera.enabled && f.fov_half_rad < math::PI && !self.detections.is_empty() {
             self.camera_view = true;
             self.scanning = !localised;
         }

@@ -115,8 +115,9 @@ impl Motors for Seen {
 
 /// The first step's drive mode of a robot at the origin facing +x, its
 /// cloud drawn with position σ `sigma` per axis, that sees a red landmark
-/// dead ahead (as a colour when `colour`, else by its id) in a 90° view.
-fn first_mode(sigma: f32, colour: bool) -> DriveMode {
+/// dead ahead (as a colour when `colour`, else by its id) in a view of
+/// half-width `fov_half` (rad).
+fn first_mode(sigma: f32, colour: bool, fov_half: f32) -> DriveMode {
     use crate::hal::Detection;
     use crate::map::Class;
     let mut config = AppConfig {
@@ -127,7 +128,7 @@ fn first_mode(sigma: f32, colour: bool) -> DriveMode {
         },
         ..AppConfig::default()
     };
-    config.filter.fov_half_rad = 0.25 * PI_F;
+    config.filter.fov_half_rad = fov_half;
     let mut app: App<200, 4, 4> = App::unconfigured(Bounds::square(20.0));
     let lms = [
         Landmark::new(0, 8.0, 0.0, Class::Red),
@@ -156,11 +157,16 @@ fn first_mode(sigma: f32, colour: bool) -> DriveMode {
 
 #[test]
 fn a_camera_robot_whose_cloud_spread_looks_around() {
+    let view_90 = 0.25 * PI_F;
     // Tight: it drives on.
-    assert_eq!(first_mode(0.05, true), DriveMode::Tracking);
-    // Localised, but spread past LOOK_SPREAD_M: it scans where it stands.
+    assert_eq!(first_mode(0.05, true, view_90), DriveMode::Tracking);
+    assert_eq!(first_mode(0.05, false, view_90), DriveMode::Tracking);
+    // Localised, but spread past LOOK_SPREAD_M: it scans where it stands,
+    // with colours or with ids (a narrow view is the reason, not the ids).
     let wide = LOOK_SPREAD_M; // per axis: √2 × this in all
-    assert_eq!(first_mode(wide, true), DriveMode::Scanning);
-    // With ids the robot is no camera: it drives on, however wide.
-    assert_eq!(first_mode(wide, false), DriveMode::Tracking);
+    assert_eq!(first_mode(wide, true, view_90), DriveMode::Scanning);
+    assert_eq!(first_mode(wide, false, view_90), DriveMode::Scanning);
+    // A view all round gains nothing by turning: it drives on, however wide.
+    assert_eq!(first_mode(wide, true, PI_F), DriveMode::Tracking);
+    assert_eq!(first_mode(wide, false, PI_F), DriveMode::Tracking);
 }
