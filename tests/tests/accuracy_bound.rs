@@ -159,9 +159,10 @@ fn check(with_floors: bool) {
                 ));
             }
         }
-        // Every run converges to the right pose (fov-60: all but one).
-        let allowed_misses = usize::from(st.name == "fov-60");
-        if st.runs - st.converged_right > allowed_misses {
+        // Every run converges to the right pose, fov-60's too (199 of
+        // seeds 1001–1200 since a narrow-view robot looks around when its
+        // cloud spreads; 170 before).
+        if st.runs > st.converged_right {
             missed.push(format!(
                 "{}: seeds {:?} not at the right pose by step 300",
                 st.name, st.wrong_seeds
