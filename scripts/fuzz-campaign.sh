@@ -49,9 +49,11 @@ for t in "${TARGETS[@]}"; do
     -runs="$RUNS" -max_total_time="$MAX_TIME" -print_final_stats=1 >"$log" 2>&1
   rc=$?
   set -e
-  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
-  secs=$(grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o 'in [0-9]*' | grep -o '[0-9]*' | tail -1)
-  cov=$(grep -o 'cov: [0-9]* ft: [0-9]*' "$log" | tail -1)
+  # An interrupted run (Ctrl-C) prints no "Done" line: each lookup may
+  # find nothing, which must not end the script before cmin and the log.
+  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | grep -o '[0-9]*$' | tail -1 || true)
+  secs=$(grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o 'in [0-9]*' | grep -o '[0-9]*' | tail -1 || true)
+  cov=$(grep -o 'cov: [0-9]* ft: [0-9]*' "$log" | tail -1 || true)
   crashes=$(ls "artifacts/$t" 2>/dev/null | grep -c '^crash-' || true)
   if [ "$rc" -ne 0 ]; then
     status=1
