@@ -298,6 +298,27 @@ fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
     (inside, sum)
 }
 
+/// Adds one bearing `z` to landmark `l`, weighed `wv` (its weight over the
+/// bearing variance), to a Gauss–Newton step at `x`: `hhᵀ·wv` to the
+/// information `info`, `h·e·wv` to the gradient `g` (`h` the bearing's
+/// Jacobian, `e` its wrapped innovation). A landmark at `x` or a NaN
+/// distance adds nothing.
+fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32, wv: f32) {
+    let (dx, dy) = (l.0 - x.x, l.1 - x.y);
+    let r2 = dx * dx + dy * dy;
+    if r2.is_nan() || r2 <= 0.0 {
+        return;
+    }
+    let h = [dy / r2, -dx / r2, -1.0];
+    let e = wrap(z - bearing_from(x, l.0, l.1));
+    for (v, hh) in info.iter_mut().zip(&outer(h)) {
+        *v += *hh * wv;
+    }
+    for (gi, hi) in g.iter_mut().zip(&h) {
+        *gi += *hi * e * wv;
+    }
+}
+
 /// `x − m` with the heading wrapped.
 fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
@@ -536,7 +557,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let mut sum = 0.0f32;
         for a in assoc {
             if let Target::Known { x, y } = a.target {
-                let e = wrap(a.bearing - (math::atan2(y - p.y, x - p.x) - p.theta));
+                let e = wrap(a.bearing - bearing_from(p, x, y));
                 sum += kernel::max(-inv2var * e * e, floor);
             }
         }
@@ -592,19 +613,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 let Target::Known { x: lx, y: ly } = a.target else {
                     continue;
                 };
-                let (dx, dy) = (lx - x.x, ly - x.y);
-                let r2 = dx * dx + dy * dy;
-                if r2.is_nan() || r2 <= 0.0 {
-                    continue;
-                }
-                let h = [dy / r2, -dx / r2, -1.0];
-                let e = wrap(a.bearing - bearing_from(x, lx, ly));
-                for (v, hh) in info.iter_mut().zip(&outer(h)) {
-                    *v += *hh * inv_var;
-                }
-                for (gi, hi) in g.iter_mut().zip(&h) {
-                    *gi += *hi * e * inv_var;
-                }
+                add_bearing(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
             }
             let step = mul_vec(&inverse(&info)?, g);
             x = Pose {
@@ -871,21 +880,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             }
             let mut g = mul_vec(&info0, diff(m, x));
             for &(lx, ly, z, w, _) in &targets {
-                let (dx, dy) = (lx - x.x, ly - x.y);
-                let r2 = dx * dx + dy * dy;
-                if r2.is_nan() || r2 <= 0.0 {
-                    continue;
-                }
-                let h = [dy / r2, -dx / r2, -1.0];
-                let e = wrap(z - bearing_from(x, lx, ly));
-                let hh = outer(h);
-                let wv = w * inv_var;
-                for (v, hh) in info.iter_mut().zip(&hh) {
-                    *v += *hh * wv;
-                }
-                for (gi, hi) in g.iter_mut().zip(&h) {
-                    *gi += *hi * e * wv;
-                }
+                add_bearing(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
             }
             cov = inverse(&info)?;
             let step = mul_vec(&cov, g);
