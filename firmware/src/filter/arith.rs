@@ -2,17 +2,20 @@
 //! per-particle kernels over them, chosen by one type parameter.
 //!
 //! [`ParticleFilter<N, A>`](super::ParticleFilter) is one algorithm over
-//! an [`Arith`]: the lanes (x, y, heading) are `A::Pos` and `A::Angle`,
-//! and the per-particle seam — the motion step of `predict`, the weighing
-//! pass's log-likelihoods, the block views the moments read — goes through
-//! `A`. [`Float`] (the default) stores `f32` and its kernels are the float
-//! code itself: a view is a borrow, a kernel the loop it always was, so it
-//! compiles to the float filter's instructions.
+//! an [`Arith`]: the lanes (x, y, heading) are `A::Pos` and `A::Angle`, the
+//! log-weights `A::LogW`, and the per-particle seam — the motion step of
+//! `predict`, a block of the weighing pass (log-likelihoods and the moments
+//! of the updated weights), the estimate's block sums, the effective sample
+//! size, applying a (tempered) update, and resampling's linear weights and
+//! counts — goes through `A`. [`Float`] (the default) stores `f32` and its
+//! kernels are the float code itself: a view is a borrow, a kernel the loop
+//! it always was, so it compiles to the float filter's instructions.
 //!
-//! The parts that run once a step or once a block (the estimate's moments,
-//! the refinement, tempering control, pruning, the camera terms) stay in
-//! `f32` and read the lanes through [`Arith::views`] (for `Float` a borrow;
-//! for another arithmetic a conversion into a block buffer).
+//! The parts that run once a step or once a block (adding up the blocks'
+//! moments and the estimate from them, the refinement, tempering control,
+//! pruning, the camera terms) stay in `f32` and read the lanes through
+//! [`Arith::views`] (for `Float` a borrow; for another arithmetic a
+//! conversion into a block buffer).
 //!
 //! # Examples
 //!
@@ -21,11 +24,16 @@
 //! assert_eq!(Float::pos_f32(Float::pos(1.5)), 1.5);
 //! ```
 
-use super::measurement::{block_log_likelihoods, BlockBuf, Pass};
+use super::config::Resampler;
+use super::lanes::{self, lane_sums2, max_of, BLOCK, MOMENTS};
+use super::measurement::{self, BlockBuf, Pass, WeighedBlock};
+use super::moments::block_moments;
 use crate::map::Map;
 use crate::math::kernel;
+use crate::model::Pose;
 use crate::sampling;
 use core::fmt::Debug;
+use rand_core::Rng;
 
 mod fixed;
 pub use fixed::{Fixed, I16F16};
@@ -72,12 +80,16 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// A weighing pass's detections as the kernels want them, prepared once
     /// a pass.
     type Prepared;
+    /// A log-weight.
+    type LogW: Copy + Debug + PartialEq;
     /// The arithmetic's name on the command line and the wire.
     const NAME: &'static str;
     /// Position zero.
     const POS_ZERO: Self::Pos;
     /// Heading zero.
     const ANGLE_ZERO: Self::Angle;
+    /// Log-weight zero (the largest after an update).
+    const LOGW_ZERO: Self::LogW;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -94,6 +106,8 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     fn angle(v: f32) -> Self::Angle;
     /// A heading in radians, in `[-π, π]`.
     fn angle_f32(a: Self::Angle) -> f32;
+    /// A log-weight in nats.
+    fn logw_f32(w: Self::LogW) -> f32;
 
     /// One block's lanes as `f32` slices (for `Float` the lanes themselves).
     #[allow(clippy::type_complexity)]
@@ -114,23 +128,87 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     #[doc(hidden)]
     fn prepare(pass: &Pass) -> Self::Prepared;
 
-    /// One block's log-likelihoods into `buf.ll` and heading unit vectors
-    /// into `buf.c`, `buf.s`: the lanes (`xs`, `ys`, `ts`) and their `f32`
-    /// views (`v`) of the same block.
+    /// [`ParticleFilter::log_likelihoods`](super::ParticleFilter)'s block
+    /// (a progressive-correction stage): the lanes' log-likelihoods into
+    /// `out`, as the arithmetic's log-likelihood bits (`f32` bits for
+    /// `Float`; `-inf` / the least for a particle that carries no weight).
     ///
     /// (The trait is sealed: only this crate calls and implements this, so
     /// its crate-private argument types are not part of the public API.)
     #[allow(clippy::too_many_arguments, private_interfaces)]
     #[doc(hidden)]
-    fn block_log_likelihoods<const L: usize>(
-        xs: &[Self::Pos],
-        ys: &[Self::Pos],
-        ts: &[Self::Angle],
-        v: (&[f32], &[f32], &[f32]),
+    fn ll_block<const L: usize>(
+        lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
+        out: &mut [u32],
         pass: &Pass,
         prep: &Self::Prepared,
         map: &Map<L>,
         buf: &mut BlockBuf,
+        view: &mut Self::Views,
+    );
+
+    /// One block of the weighing pass: the log-likelihoods into `out` (as
+    /// [`Self::ll_block`]), and the moments of the updated weights
+    /// `exp(ws + ll)` about the block's largest `ws + ll` (with
+    /// `track = Some(1 / D)`, also `Σ exp(ws + ll / D)`), about `origin`.
+    #[allow(clippy::too_many_arguments, private_interfaces)]
+    #[doc(hidden)]
+    fn weigh_block<const L: usize>(
+        lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
+        ws: &[Self::LogW],
+        out: &mut [u32],
+        pass: &Pass,
+        prep: &Self::Prepared,
+        map: &Map<L>,
+        buf: &mut BlockBuf,
+        view: &mut Self::Views,
+        origin: Pose,
+        track: Option<f32>,
+    ) -> WeighedBlock;
+
+    /// One block's largest log-weight and moment sums of `exp(ws − max)`
+    /// about `origin` (the estimate of the current weights).
+    #[doc(hidden)]
+    fn estimate_block(
+        lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
+        ws: &[Self::LogW],
+        view: &mut Self::Views,
+        origin: Pose,
+    ) -> (f32, [f32; MOMENTS]);
+
+    /// Effective sample size of `logw + beta × ll` (`ll`: the scratch's
+    /// log-likelihood bits; `None` means none).
+    #[doc(hidden)]
+    fn ess(logw: &[Self::LogW], ll: Option<&[u32]>, beta: f32) -> f32;
+
+    /// `Σ exp(logw)` (the largest log-weight is 0).
+    #[doc(hidden)]
+    fn linear_mass(logw: &[Self::LogW]) -> f32;
+
+    /// `logw ← (logw + ll) − m`, `m` the largest `logw + ll` (the weighing
+    /// pass's `moments.m`).
+    #[doc(hidden)]
+    fn apply_full(logw: &mut [Self::LogW], ll: &[u32], m: f32);
+
+    /// `logw ← logw + beta × ll`, then shifted so the largest is 0.
+    #[doc(hidden)]
+    fn apply(logw: &mut [Self::LogW], ll: &[u32], beta: f32);
+
+    /// The log-weights turned into linear weights in place (largest the
+    /// arithmetic's one), for [`Self::replication_counts`].
+    #[doc(hidden)]
+    fn linear_weights(logw: &mut [Self::LogW]);
+
+    /// [`replication_counts`](super::replication_counts) on the linear
+    /// weights [`Self::linear_weights`] left in `w` (which it may
+    /// overwrite, as the residual scheme does).
+    #[doc(hidden)]
+    fn replication_counts<R: Rng + ?Sized>(
+        scheme: Resampler,
+        w: &mut [Self::LogW],
+        rng: &mut R,
+        counts: &mut [u32],
+        n_out: usize,
     );
 }
 
@@ -140,14 +218,33 @@ pub struct Float;
 
 impl sealed::Sealed for Float {}
 
+/// The float weighing pass's block arrays, allocated once a pass (the
+/// lanes need no views).
+#[doc(hidden)]
+pub struct FloatScratch {
+    a: [f32; BLOCK],
+    b: [f32; BLOCK],
+}
+
+impl Default for FloatScratch {
+    fn default() -> Self {
+        FloatScratch {
+            a: [0.0; BLOCK],
+            b: [0.0; BLOCK],
+        }
+    }
+}
+
 impl Arith for Float {
     type Pos = f32;
     type Angle = f32;
-    type Views = ();
+    type Views = FloatScratch;
     type Prepared = ();
+    type LogW = f32;
     const NAME: &'static str = "float";
     const POS_ZERO: f32 = 0.0;
     const ANGLE_ZERO: f32 = 0.0;
+    const LOGW_ZERO: f32 = 0.0;
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
@@ -173,13 +270,17 @@ impl Arith for Float {
     fn angle_f32(a: f32) -> f32 {
         a
     }
+    #[inline(always)]
+    fn logw_f32(w: f32) -> f32 {
+        w
+    }
 
     #[inline(always)]
     fn views<'a>(
         xs: &'a [f32],
         ys: &'a [f32],
         ts: &'a [f32],
-        _: &'a mut (),
+        _: &'a mut FloatScratch,
     ) -> (&'a [f32], &'a [f32], &'a [f32]) {
         (xs, ys, ts)
     }
@@ -212,20 +313,100 @@ impl Arith for Float {
 
     #[inline(always)]
     #[allow(private_interfaces)]
-    fn block_log_likelihoods<const L: usize>(
-        _: &[f32],
-        _: &[f32],
-        _: &[f32],
-        (xs, ys, ts): (&[f32], &[f32], &[f32]),
+    fn prepare(_: &Pass) {}
+
+    #[inline(always)]
+    #[allow(private_interfaces)]
+    fn ll_block<const L: usize>(
+        lanes: (&[f32], &[f32], &[f32]),
+        out: &mut [u32],
         pass: &Pass,
         _: &(),
         map: &Map<L>,
         buf: &mut BlockBuf,
+        _: &mut FloatScratch,
     ) {
-        block_log_likelihoods(xs, ys, ts, pass, map, buf);
+        measurement::ll_block(lanes, out, pass, map, buf);
     }
 
     #[inline(always)]
     #[allow(private_interfaces)]
-    fn prepare(_: &Pass) {}
+    fn weigh_block<const L: usize>(
+        lanes: (&[f32], &[f32], &[f32]),
+        ws: &[f32],
+        out: &mut [u32],
+        pass: &Pass,
+        _: &(),
+        map: &Map<L>,
+        buf: &mut BlockBuf,
+        scratch: &mut FloatScratch,
+        origin: Pose,
+        track: Option<f32>,
+    ) -> WeighedBlock {
+        let (v, t) = (&mut scratch.a, &mut scratch.b);
+        measurement::weigh_block(lanes, ws, out, pass, map, buf, (v, t), origin, track)
+    }
+
+    #[inline(always)]
+    fn estimate_block(
+        (xs, ys, ts): (&[f32], &[f32], &[f32]),
+        ws: &[f32],
+        scratch: &mut FloatScratch,
+        origin: Pose,
+    ) -> (f32, [f32; MOMENTS]) {
+        let (c, s) = (&mut scratch.a, &mut scratch.b);
+        for k in 0..ws.len() {
+            (s[k], c[k]) = kernel::sin_cos(ts[k]);
+        }
+        let bmax = max_of(ws);
+        (bmax, block_moments(ws, bmax, xs, ys, ts, c, s, origin))
+    }
+
+    #[inline(always)]
+    fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
+        lanes::ess(logw, ll, beta)
+    }
+
+    #[inline(always)]
+    fn linear_mass(logw: &[f32]) -> f32 {
+        let (s, _) = lane_sums2(logw.iter().map(|w| kernel::exp_neg(*w)));
+        s
+    }
+
+    #[inline(always)]
+    fn apply_full(logw: &mut [f32], ll: &[u32], m: f32) {
+        for (w, ll) in logw.iter_mut().zip(ll) {
+            *w = (*w + f32::from_bits(*ll)) - m;
+        }
+    }
+
+    #[inline(always)]
+    fn apply(logw: &mut [f32], ll: &[u32], beta: f32) {
+        for (w, ll) in logw.iter_mut().zip(ll) {
+            *w += beta * f32::from_bits(*ll);
+        }
+        let m = max_of(logw);
+        for w in logw.iter_mut() {
+            *w -= m;
+        }
+    }
+
+    #[inline(always)]
+    fn linear_weights(logw: &mut [f32]) {
+        let m = max_of(logw);
+        for w in logw.iter_mut() {
+            *w = kernel::exp_neg(*w - m);
+        }
+    }
+
+    #[inline(always)]
+    fn replication_counts<R: Rng + ?Sized>(
+        scheme: Resampler,
+        w: &mut [f32],
+        rng: &mut R,
+        counts: &mut [u32],
+        n_out: usize,
+    ) {
+        super::resample::replication_counts(scheme, w, rng, counts, n_out);
+    }
 }

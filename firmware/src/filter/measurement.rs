@@ -12,7 +12,7 @@
 
 use super::camera::CameraPass;
 use super::config::FilterConfig;
-use super::lanes::{self, lane_sum, max_of, sweep_len, BLOCK, LANES};
+use super::lanes::{self, lane_sum, max_of, sweep_len, BLOCK, LANES, MOMENTS};
 use super::moments::{block_moments, Moments};
 use super::prune::{BlockBound, Levels};
 use super::{Arith, ParticleFilter, UpdateReport};
@@ -20,6 +20,7 @@ use crate::geometry::{wrap, FieldOfView};
 use crate::hal::{Detection, MAX_DETECTIONS};
 use crate::map::{Bounds, Class, Map};
 use crate::math::{self, kernel};
+use crate::model::Pose;
 use heapless::Vec;
 
 /// A detection matched to what it can be compared against.
@@ -57,21 +58,8 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
             let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
-            let (xs, ys, ts) = A::views(lanes.0, lanes.1, lanes.2, &mut view);
-            A::block_log_likelihoods(
-                lanes.0,
-                lanes.1,
-                lanes.2,
-                (xs, ys, ts),
-                pass,
-                &prep,
-                map,
-                &mut buf,
-            );
             let out = &mut self.scratch[r];
-            for k in 0..len {
-                out[k] = finite_only(xs[k], ys[k], buf.ll[k]).to_bits();
-            }
+            A::ll_block(lanes, out, pass, &prep, map, &mut buf, &mut view);
             start += len;
         }
     }
@@ -89,45 +77,22 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let mut buf = BlockBuf::new();
         let mut view = A::Views::default();
         let prep = A::prepare(pass);
-        let (mut v, mut t) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
         let mut moments = Moments::EMPTY;
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
             let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
-            let (xs, ys, ts) = A::views(lanes.0, lanes.1, lanes.2, &mut view);
-            A::block_log_likelihoods(
-                lanes.0,
-                lanes.1,
-                lanes.2,
-                (xs, ys, ts),
-                pass,
-                &prep,
-                map,
-                &mut buf,
-            );
             let ws = &self.logw[r.clone()];
             let out = &mut self.scratch[r];
-            for k in 0..len {
-                let ll = finite_only(xs[k], ys[k], buf.ll[k]);
-                out[k] = ll.to_bits();
-                v[k] = ws[k] + ll;
-            }
-            if !single {
-                for k in 0..len {
-                    // The log-weights' largest is 0 and `ll ≤ 0`: no shift
-                    // needed (a particle out of the plane, `-inf`, adds 0).
-                    t[k] = kernel::exp_neg(ws[k] + f32::from_bits(out[k]) * inv_d);
-                }
-                t[len..len.next_multiple_of(LANES)].fill(0.0);
-                moments.track += lane_sum(&t[..len.next_multiple_of(LANES)]);
-            }
-            let bmax = max_of(&v[..len]);
-            moments.add_block(
-                bmax,
-                block_moments(&v[..len], bmax, xs, ys, ts, &buf.c, &buf.s, origin),
+            let track = (!single).then_some(inv_d);
+            let b = A::weigh_block(
+                lanes, ws, out, pass, &prep, map, &mut buf, &mut view, origin, track,
             );
+            if !single {
+                moments.track += b.track;
+            }
+            moments.add_block(b.bmax, b.sums);
             start += len;
         }
         if single {
@@ -136,6 +101,75 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.cached = Some(moments.estimate(origin));
         moments
+    }
+}
+
+/// One block of the weighing pass ([`ParticleFilter::weigh`]) as
+/// [`Arith::weigh_block`] returns it: the block's largest updated
+/// log-weight, its moment sums about it ([`block_moments`]) and, with
+/// more than one detection, its `Σ exp(logw + ll / D)`.
+pub(super) struct WeighedBlock {
+    pub(super) bmax: f32,
+    pub(super) sums: [f32; MOMENTS],
+    pub(super) track: f32,
+}
+
+/// [`ParticleFilter::log_likelihoods`]'s block in `f32` lanes: the
+/// log-likelihoods into `out` as `f32` bits (`-inf` out of the plane).
+#[inline(always)]
+pub(super) fn ll_block<const L: usize>(
+    (xs, ys, ts): (&[f32], &[f32], &[f32]),
+    out: &mut [u32],
+    pass: &Pass,
+    map: &Map<L>,
+    buf: &mut BlockBuf,
+) {
+    block_log_likelihoods(xs, ys, ts, pass, map, buf);
+    for k in 0..out.len() {
+        out[k] = finite_only(xs[k], ys[k], buf.ll[k]).to_bits();
+    }
+}
+
+/// [`ParticleFilter::weigh`]'s block in `f32` lanes: the log-likelihoods
+/// `ll` into `out` (as `f32` bits), and the moments of the weights
+/// `exp(ws + ll)` about the block's largest; with `track = Some(1 / D)`,
+/// also `Σ exp(ws + ll / D)`. `v`, `t`: working arrays, kept from block
+/// to block (zeroed once a pass).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn weigh_block<const L: usize>(
+    (xs, ys, ts): (&[f32], &[f32], &[f32]),
+    ws: &[f32],
+    out: &mut [u32],
+    pass: &Pass,
+    map: &Map<L>,
+    buf: &mut BlockBuf,
+    (v, t): (&mut [f32; BLOCK], &mut [f32; BLOCK]),
+    origin: Pose,
+    track: Option<f32>,
+) -> WeighedBlock {
+    let len = out.len();
+    block_log_likelihoods(xs, ys, ts, pass, map, buf);
+    for k in 0..len {
+        let ll = finite_only(xs[k], ys[k], buf.ll[k]);
+        out[k] = ll.to_bits();
+        v[k] = ws[k] + ll;
+    }
+    let mut sum = 0.0;
+    if let Some(inv_d) = track {
+        for k in 0..len {
+            // The log-weights' largest is 0 and `ll ≤ 0`: no shift
+            // needed (a particle out of the plane, `-inf`, adds 0).
+            t[k] = kernel::exp_neg(ws[k] + f32::from_bits(out[k]) * inv_d);
+        }
+        t[len..len.next_multiple_of(LANES)].fill(0.0);
+        sum = lane_sum(&t[..len.next_multiple_of(LANES)]);
+    }
+    let bmax = max_of(&v[..len]);
+    WeighedBlock {
+        bmax,
+        sums: block_moments(&v[..len], bmax, xs, ys, ts, &buf.c, &buf.s, origin),
+        track: sum,
     }
 }
 

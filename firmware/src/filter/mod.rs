@@ -168,7 +168,7 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     x: [A::Pos; N],
     y: [A::Pos; N],
     th: [A::Angle; N],
-    logw: [f32; N],
+    logw: [A::LogW; N],
     scratch: [u32; N],
     /// Long- and short-term averages of the per-detection likelihood
     /// (augmented MCL); 0 until the first update.
@@ -213,7 +213,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             x: [A::POS_ZERO; N],
             y: [A::POS_ZERO; N],
             th: [A::ANGLE_ZERO; N],
-            logw: [0.0; N],
+            logw: [A::LOGW_ZERO; N],
             scratch: [0; N],
             w_slow: 0.0,
             w_fast: 0.0,
@@ -264,8 +264,9 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         &self.th[..self.len]
     }
 
-    /// Particle log-weights (unnormalised; the largest is 0 after an update).
-    pub fn log_weights(&self) -> &[f32] {
+    /// Particle log-weights (unnormalised; the largest is 0 after an update;
+    /// nats for [`Float`], [`Arith::logw_f32`] converts).
+    pub fn log_weights(&self) -> &[A::LogW] {
         &self.logw[..self.len]
     }
 
@@ -326,7 +327,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.x[i] = A::pos(sampling::uniform_in(rng, bounds.min_x, bounds.max_x));
             self.y[i] = A::pos(sampling::uniform_in(rng, bounds.min_y, bounds.max_y));
             self.th[i] = A::angle(sampling::uniform_in(rng, -PI, PI));
-            self.logw[i] = 0.0;
+            self.logw[i] = A::LOGW_ZERO;
         }
         Ok(())
     }
@@ -352,7 +353,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.x[i] = A::pos(pose.x + sampling::gaussian(rng, sigma[0]));
             self.y[i] = A::pos(pose.y + sampling::gaussian(rng, sigma[1]));
             self.th[i] = A::angle(wrap(pose.theta + sampling::gaussian(rng, sigma[2])));
-            self.logw[i] = 0.0;
+            self.logw[i] = A::LOGW_ZERO;
         }
         Ok(())
     }

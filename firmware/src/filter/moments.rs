@@ -5,7 +5,7 @@
 //! interleaved lanes added in a fixed order, so every target computes the
 //! same bits.
 
-use super::lanes::{self, ess, max_of, BLOCK, LANES, MOMENTS};
+use super::lanes::{self, BLOCK, LANES, MOMENTS};
 use super::{Arith, Estimate, ParticleFilter};
 use crate::math::{self, kernel};
 use crate::model::Pose;
@@ -13,7 +13,7 @@ use crate::model::Pose;
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Effective sample size of the current weights.
     pub fn n_eff(&self) -> f32 {
-        ess(&self.logw[..self.len], None, 0.0)
+        A::ess(&self.logw[..self.len], None, 0.0)
     }
 
     /// The estimate the filter reports: while the cloud is concentrated the
@@ -45,24 +45,14 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         let origin = self.origin();
         let mut moments = Moments::EMPTY;
-        let (mut c, mut s) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
         let mut view = A::Views::default();
         let mut start = 0;
         while start < n {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
-            let (xs, ys, ts) = A::views(
-                &self.x[r.clone()],
-                &self.y[r.clone()],
-                &self.th[r.clone()],
-                &mut view,
-            );
-            let ws = &self.logw[r];
-            for k in 0..len {
-                (s[k], c[k]) = kernel::sin_cos(ts[k]);
-            }
-            let bmax = max_of(ws);
-            moments.add_block(bmax, block_moments(ws, bmax, xs, ys, ts, &c, &s, origin));
+            let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
+            let (bmax, sums) = A::estimate_block(lanes, &self.logw[r], &mut view, origin);
+            moments.add_block(bmax, sums);
             start += len;
         }
         moments.estimate(origin)

@@ -5,9 +5,8 @@
 //! set occupies.
 
 use super::config::{Resampler, KLD_BINS};
-use super::lanes::max_of;
 use super::{Arith, ParticleFilter};
-use crate::math::{self, kernel, PI};
+use crate::math::{self, PI};
 use crate::sampling;
 use rand_core::Rng;
 
@@ -26,7 +25,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             // Draw as many as we have (systematic: leaves the weights
             // intact), count the bins the draw occupies, and draw the count
             // those bins call for.
-            replication_counts(
+            A::replication_counts(
                 Resampler::Systematic,
                 &mut self.logw[..n],
                 rng,
@@ -54,7 +53,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     pub(super) fn draw<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) {
         let n = self.len;
         let n_out = n_out.clamp(1, N);
-        replication_counts(
+        A::replication_counts(
             self.config.resampler,
             &mut self.logw[..n],
             rng,
@@ -68,7 +67,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             &mut self.scratch[..n],
         );
         for w in &mut self.logw[..self.len] {
-            *w = 0.0;
+            *w = A::LOGW_ZERO;
         }
         self.mass = self.len as f32;
     }
@@ -76,10 +75,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Turns the log-weights into linear weights in place (largest 1).
     pub(super) fn linear_weights(&mut self) {
         let n = self.len;
-        let m = max_of(&self.logw[..n]);
-        for w in &mut self.logw[..n] {
-            *w = kernel::exp_neg(*w - m);
-        }
+        A::linear_weights(&mut self.logw[..n]);
     }
 
     /// Distinct (x, y, θ) bins among the particles with a non-zero count in

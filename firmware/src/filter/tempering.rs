@@ -6,12 +6,11 @@
 //! and injects random poses when the short falls behind; a collapse of
 //! every weight starts over globally.
 
-use super::lanes::{ess, lane_sums2, max_of};
 use super::moments::Moments;
 use super::{Arith, ParticleFilter};
 use crate::geometry::wrap;
 use crate::map::Bounds;
-use crate::math::{self, kernel, PI};
+use crate::math::{self, PI};
 use crate::sampling;
 use rand_core::Rng;
 
@@ -54,7 +53,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.x[i] = A::pos(sampling::uniform_in(rng, bounds.min_x, bounds.max_x));
             self.y[i] = A::pos(sampling::uniform_in(rng, bounds.min_y, bounds.max_y));
             self.th[i] = A::angle(sampling::uniform_in(rng, -PI, PI));
-            self.logw[i] = 0.0;
+            self.logw[i] = A::LOGW_ZERO;
         }
         if count > 0 {
             self.cached = None;
@@ -66,8 +65,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// `Σ exp(logw)` recomputed (the log-weights' largest is 0, so no
     /// shift is needed).
     pub(super) fn linear_mass(&self) -> f32 {
-        let (s, _) = lane_sums2(self.logw[..self.len].iter().map(|w| kernel::exp_neg(*w)));
-        s
+        A::linear_mass(&self.logw[..self.len])
     }
 
     /// Updates the long- and short-term averages of the per-detection
@@ -151,15 +149,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// computed stays.
     pub(super) fn apply_full(&mut self, moments: &Moments) {
         let n = self.len;
-        let m = moments.m;
-        for (w, ll) in self.logw[..n].iter_mut().zip(&self.scratch[..n]) {
-            *w = (*w + f32::from_bits(*ll)) - m;
-        }
+        A::apply_full(&mut self.logw[..n], &self.scratch[..n], moments.m);
         self.mass = moments.s[0];
     }
 
     pub(super) fn ess_with(&self, beta: f32) -> f32 {
-        ess(
+        A::ess(
             &self.logw[..self.len],
             Some(&self.scratch[..self.len]),
             beta,
@@ -189,13 +184,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// shifts them so the largest is 0 (a progressive-correction stage).
     pub(super) fn apply(&mut self, beta: f32) {
         let n = self.len;
-        for i in 0..n {
-            self.logw[i] += beta * f32::from_bits(self.scratch[i]);
-        }
-        let m = max_of(&self.logw[..n]);
-        for w in &mut self.logw[..n] {
-            *w -= m;
-        }
+        A::apply(&mut self.logw[..n], &self.scratch[..n], beta);
         self.cached = None;
         self.mass = self.linear_mass();
     }

@@ -639,7 +639,7 @@ impl<const N: usize, const L: usize, const W: usize, A: Arith> Node<N, L, W, A> 
                         A::pos_f32(xs[i]),
                         A::pos_f32(ys[i]),
                         A::angle_f32(ts[i]),
-                        ws[i],
+                        A::logw_f32(ws[i]),
                     ]);
                 }
             }

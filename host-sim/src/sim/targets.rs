@@ -77,7 +77,7 @@ impl<const N: usize, A: Arith> Firmware for Direct<N, A> {
                 x: f.xs().iter().map(|v| A::pos_f32(*v)).collect(),
                 y: f.ys().iter().map(|v| A::pos_f32(*v)).collect(),
                 theta: f.thetas().iter().map(|v| A::angle_f32(*v)).collect(),
-                log_w: f.log_weights().to_vec(),
+                log_w: f.log_weights().iter().map(|w| A::logw_f32(*w)).collect(),
             }
         }))
     }

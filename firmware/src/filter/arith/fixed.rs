@@ -26,24 +26,36 @@
 //!   ([`sin_cos_q14_fine`]). Class-only detections and the camera terms run the
 //!   float code on the lanes' `f32` views.
 //!
-//! What stays `f32`, reading the lanes through their views: log-weights,
-//! the moments and the estimate, tempering, refinement, resampling
-//! (docs/BENCHMARKS.md, issue 14, says what each costs on the M0).
+//! - **the weights** (`weights`): log-weights in Q12 nats (`i32`), the
+//!   moments of the updated weights in integers (an integer `exp`, `i32`
+//!   sums with per-block shifts), the effective sample size, applying an
+//!   update (tempered or whole) and resampling's linear weights and
+//!   cumulative sums (`u64`) in integers.
+//!
+//! What stays `f32`, once a block or a step: adding up the blocks' sums and
+//! the estimate from them, tempering's control (the bisection for `β`),
+//! refinement, roughening, the camera terms (docs/BENCHMARKS.md, issue 14,
+//! says what each costs on the M0).
 //!
 //! Out-of-range input is refused, never wrapped: a position beyond
 //! [`RANGE_M`], an odometry step over [`MAX_STEP_M`] or a turn over π, a
 //! motion noise σ over [`MAX_SIGMA_M`] / [`MAX_SIGMA_RAD`]
 //! ([`FilterError::OutOfRange`](crate::filter::FilterError::OutOfRange)).
 
-use super::super::lanes::BLOCK;
-use super::super::measurement::{block_log_likelihoods, BlockBuf, Pass, Target};
+use super::super::config::Resampler;
+use super::super::lanes::{BLOCK, MOMENTS};
+use super::super::measurement::{block_log_likelihoods, BlockBuf, Pass, Target, WeighedBlock};
 use super::{sealed, Arith, MotionStep};
 use crate::geometry::wrap;
 use crate::hal::MAX_DETECTIONS;
 use crate::map::Map;
 use crate::math::{self, PI, TAU};
+use crate::model::Pose;
 use crate::sampling;
 pub use fixed::types::I16F16;
+use rand_core::Rng;
+
+mod weights;
 
 /// Positions accepted, metres (either sign).
 pub const RANGE_M: f32 = 2_048.0;
@@ -234,9 +246,11 @@ impl Arith for Fixed {
     type Angle = u32;
     type Views = FixedViews;
     type Prepared = FixedPass;
+    type LogW = i32;
     const NAME: &'static str = "fixed";
     const POS_ZERO: I16F16 = I16F16::ZERO;
     const ANGLE_ZERO: u32 = 0;
+    const LOGW_ZERO: i32 = 0;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -260,6 +274,14 @@ impl Arith for Fixed {
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
         a as i32 as f32 * (PI / 2_147_483_648.0)
+    }
+    #[inline(always)]
+    fn logw_f32(w: i32) -> f32 {
+        if w == weights::NONE {
+            f32::NEG_INFINITY
+        } else {
+            w as f32 * (1.0 / (1u32 << LL_FRAC) as f32)
+        }
     }
 
     fn views<'a>(
@@ -318,26 +340,28 @@ impl Arith for Fixed {
     }
 
     #[allow(private_interfaces)]
-    fn block_log_likelihoods<const L: usize>(
-        xs: &[I16F16],
-        ys: &[I16F16],
-        ts: &[u32],
-        v: (&[f32], &[f32], &[f32]),
+    fn ll_block<const L: usize>(
+        (xs, ys, ts): (&[I16F16], &[I16F16], &[u32]),
+        out: &mut [u32],
         pass: &Pass,
         prep: &FixedPass,
         map: &Map<L>,
         buf: &mut BlockBuf,
+        view: &mut FixedViews,
     ) {
+        let len = out.len().min(xs.len()).min(ys.len()).min(ts.len());
+        let out = &mut out[..len];
         if !prep.integer {
+            // The float code on the views, its log-likelihoods to Q12.
+            let v = Self::views(xs, ys, ts, view);
             block_log_likelihoods(v.0, v.1, v.2, pass, map, buf);
+            for (o, ll) in out.iter_mut().zip(&buf.ll) {
+                *o = q12(*ll) as u32;
+            }
             return;
         }
-        let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
         for k in 0..len {
             let (x, y, th) = (xs[k].to_bits(), ys[k].to_bits(), ts[k]);
-            let (s, c) = sin_cos_q14(th);
-            buf.s[k] = s as f32 * (1.0 / 16_384.0);
-            buf.c[k] = c as f32 * (1.0 / 16_384.0);
             let mut acc = 0i32;
             for d in &prep.dets {
                 // |lx − x| < 2²⁸ (both within ±2¹¹ m): room for the
@@ -347,8 +371,90 @@ impl Arith for Fixed {
                 let e = th.wrapping_add(d.z).wrapping_sub(atan2_turns(dy, dx));
                 acc -= prep.penalty(e);
             }
-            buf.ll[k] = acc as f32 * (1.0 / (1u32 << LL_FRAC) as f32);
+            out[k] = acc as u32;
         }
+    }
+
+    #[allow(private_interfaces)]
+    fn weigh_block<const L: usize>(
+        lanes: (&[I16F16], &[I16F16], &[u32]),
+        ws: &[i32],
+        out: &mut [u32],
+        pass: &Pass,
+        prep: &FixedPass,
+        map: &Map<L>,
+        buf: &mut BlockBuf,
+        view: &mut FixedViews,
+        origin: Pose,
+        track: Option<f32>,
+    ) -> WeighedBlock {
+        let len = out.len().min(ws.len()).min(BLOCK);
+        let (ws, out) = (&ws[..len], &mut out[..len]);
+        Self::ll_block(lanes, out, pass, prep, map, buf, view);
+        let mut v = [0i32; BLOCK];
+        for k in 0..len {
+            v[k] = weights::add(ws[k], out[k] as i32);
+        }
+        let (bmax, sums) = weights::block_moments(&v[..len], lanes.0, lanes.1, lanes.2, origin);
+        WeighedBlock {
+            bmax: Self::logw_f32(bmax),
+            sums,
+            track: match track {
+                Some(inv_d) => weights::track_sum(ws, out, inv_d),
+                None => 0.0,
+            },
+        }
+    }
+
+    fn estimate_block(
+        (xs, ys, ts): (&[I16F16], &[I16F16], &[u32]),
+        ws: &[i32],
+        _: &mut FixedViews,
+        origin: Pose,
+    ) -> (f32, [f32; MOMENTS]) {
+        let (bmax, sums) = weights::block_moments(ws, xs, ys, ts, origin);
+        (Self::logw_f32(bmax), sums)
+    }
+
+    fn ess(logw: &[i32], ll: Option<&[u32]>, beta: f32) -> f32 {
+        weights::ess(logw, ll, beta)
+    }
+
+    fn linear_mass(logw: &[i32]) -> f32 {
+        weights::linear_mass(logw)
+    }
+
+    fn apply_full(logw: &mut [i32], ll: &[u32], _: f32) {
+        // The largest in integers again: `m` is its `f32` image.
+        weights::apply_full(logw, ll);
+    }
+
+    fn apply(logw: &mut [i32], ll: &[u32], beta: f32) {
+        weights::apply(logw, ll, beta);
+    }
+
+    fn linear_weights(logw: &mut [i32]) {
+        weights::linear_weights(logw);
+    }
+
+    fn replication_counts<R: Rng + ?Sized>(
+        scheme: Resampler,
+        w: &mut [i32],
+        rng: &mut R,
+        counts: &mut [u32],
+        n_out: usize,
+    ) {
+        weights::replication_counts(scheme, w, rng, counts, n_out);
+    }
+}
+
+/// A float log-likelihood in Q12 nats (`-inf` and NaN: [`weights::NONE`],
+/// no weight; saturating).
+fn q12(ll: f32) -> i32 {
+    if ll.is_nan() {
+        weights::NONE
+    } else {
+        ((ll * (1u32 << LL_FRAC) as f32) as i32).max(weights::NONE)
     }
 }
 
@@ -686,6 +792,88 @@ mod filter_tests {
         let mut fl: ParticleFilter<50> = ParticleFilter::new(FilterConfig::default());
         fl.init_global(&far, 50, &mut rng).unwrap();
         assert!(fl.update(&[], &map, &mut rng).is_ok());
+    }
+
+    /// The same cloud in both arithmetics (the fixed one rounds it to its
+    /// lanes), a map of `n` landmarks and one detection of each from the
+    /// true pose.
+    fn twins(seed: u64) -> (ParticleFilter<300>, ParticleFilter<300, Fixed>, Map<8>) {
+        let config = FilterConfig {
+            recovery: crate::filter::Recovery {
+                ratio: 0.0,
+                ..crate::filter::Recovery::default()
+            },
+            ..FilterConfig::default()
+        };
+        let mut fl: ParticleFilter<300> = ParticleFilter::new(config);
+        let mut fx: ParticleFilter<300, Fixed> = ParticleFilter::new(config);
+        let (pose, sigma) = (Pose::new(1.0, -2.0, 0.4), [0.05, 0.05, 0.02]);
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(seed);
+        fl.init_around(pose, sigma, 300, &mut rng).unwrap();
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(seed);
+        fx.init_around(pose, sigma, 300, &mut rng).unwrap();
+        let mut map: Map<8> = Map::new(Bounds::square(20.0)).unwrap();
+        for (id, (x, y)) in [(4.0f32, 1.0f32), (-3.0, 5.0), (2.0, -8.0)]
+            .iter()
+            .enumerate()
+        {
+            let l = crate::map::Landmark::new(id as u16, *x, *y, crate::map::Class::ALL[0]);
+            map.push(l).unwrap();
+        }
+        (fl, fx, map)
+    }
+
+    fn assert_close(a: crate::filter::Estimate, b: crate::filter::Estimate, rel: f32) {
+        let d = |u: f32, v: f32| (u - v).abs();
+        assert!(
+            d(a.pose.x, b.pose.x) < 1e-3 && d(a.pose.y, b.pose.y) < 1e-3,
+            "{a:?}\n{b:?}"
+        );
+        assert!(d(a.pose.theta, b.pose.theta) < 1e-3, "{a:?}\n{b:?}");
+        for (u, v) in a.cov.iter().zip(&b.cov) {
+            assert!(
+                d(*u, *v) <= rel * (a.cov[0] + a.cov[3] + a.cov[5]),
+                "{a:?}\n{b:?}"
+            );
+        }
+        assert!(d(a.n_eff, b.n_eff) <= rel * a.n_eff, "{a:?}\n{b:?}");
+    }
+
+    #[test]
+    fn the_integer_moments_and_weights_follow_the_float_ones() {
+        let (mut fl, mut fx, map) = twins(8);
+        // Equal weights: the moments of the same cloud.
+        assert_close(fl.cloud_estimate(), fx.cloud_estimate(), 2e-3);
+        // After one update of three bearings (each filter's own weighing
+        // pass, the same detections): the weighted moments and n_eff.
+        let dets: heapless::Vec<crate::hal::Detection, 4> = (0..3u16)
+            .map(|id| {
+                let l = map.get(id).unwrap();
+                let b = libm::atan2f(l.y + 2.0, l.x - 1.0) - 0.4;
+                crate::hal::Detection {
+                    bearing_rad: wrap(b + 0.01),
+                    class: l.class,
+                    landmark_id: Some(id),
+                }
+            })
+            .collect();
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(1);
+        let a = fl.update(&dets, &map, &mut rng).unwrap();
+        let b = fx.update(&dets, &map, &mut rng).unwrap();
+        assert_eq!((a.stages, a.resampled), (b.stages, b.resampled));
+        assert!((a.n_eff - b.n_eff).abs() < 0.03 * a.n_eff, "{a:?} {b:?}");
+        assert_close(fl.cloud_estimate(), fx.cloud_estimate(), 0.03);
+        // The log-weights in nats: the largest 0, the rest as float's.
+        let (wl, wx) = (fl.log_weights(), fx.log_weights());
+        assert_eq!(wx.iter().copied().max(), Some(0));
+        for (u, v) in wl.iter().zip(wx) {
+            let v = Fixed::logw_f32(*v);
+            assert!((u - v).abs() < 0.05 + 0.02 * u.abs(), "{u} vs {v}");
+        }
+        // Resampled to equal weights from integer linear weights.
+        fx.resample(&mut rng);
+        assert!(fx.log_weights().iter().all(|w| *w == 0));
+        assert_eq!(fx.n_eff(), 300.0);
     }
 
     #[test]
