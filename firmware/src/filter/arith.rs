@@ -135,7 +135,11 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     ///
     /// (The trait is sealed: only this crate calls and implements this, so
     /// its crate-private argument types are not part of the public API.)
-    #[allow(clippy::too_many_arguments, private_interfaces)]
+    #[allow(
+        clippy::too_many_arguments,
+        clippy::type_complexity,
+        private_interfaces
+    )]
     #[doc(hidden)]
     fn ll_block<const L: usize>(
         lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
@@ -151,7 +155,11 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// [`Self::ll_block`]), and the moments of the updated weights
     /// `exp(ws + ll)` about the block's largest `ws + ll` (with
     /// `track = Some(1 / D)`, also `Σ exp(ws + ll / D)`), about `origin`.
-    #[allow(clippy::too_many_arguments, private_interfaces)]
+    #[allow(
+        clippy::too_many_arguments,
+        clippy::type_complexity,
+        private_interfaces
+    )]
     #[doc(hidden)]
     fn weigh_block<const L: usize>(
         lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
@@ -168,6 +176,7 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
 
     /// One block's largest log-weight and moment sums of `exp(ws − max)`
     /// about `origin` (the estimate of the current weights).
+    #[allow(clippy::type_complexity)]
     #[doc(hidden)]
     fn estimate_block(
         lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),

@@ -454,7 +454,8 @@ fn q12(ll: f32) -> i32 {
     if ll.is_nan() {
         weights::NONE
     } else {
-        ((ll * (1u32 << LL_FRAC) as f32) as i32).max(weights::NONE)
+        // `as` saturates: `-inf` is `i32::MIN`, NONE.
+        (ll * (1u32 << LL_FRAC) as f32) as i32
     }
 }
 

@@ -206,7 +206,7 @@ struct Beta {
 impl Beta {
     /// `beta` in `(0, 1]` (0 or less: nothing; NaN: nothing).
     fn new(beta: f32) -> Option<Beta> {
-        if !(beta > 0.0) {
+        if beta.is_nan() || beta <= 0.0 {
             return None;
         }
         let b = beta.min(1.0).to_bits();
@@ -434,9 +434,9 @@ pub(super) fn replication_counts<R: Rng + ?Sized>(
                 resid_total += r as u64;
             }
             let rest = m.saturating_sub(assigned);
-            if rest > 0 {
+            // `None`: no draw left.
+            if let Some(step) = resid_total.checked_div(rest) {
                 if resid_total > 0 {
-                    let step = resid_total / rest;
                     let off = (u16_of(rng) * step) >> 16;
                     let mut cum = 0u64;
                     let mut i = 0usize;
