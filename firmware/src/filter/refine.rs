@@ -50,11 +50,13 @@
 //! and the cloud's moments reported, whenever the cloud is not concentrated
 //! (a global start, a kidnapping), when particles were injected or the
 //! filter reinitialised, and when it and the cloud disagree (the difference of their means
-//! outside the 99.9 % ellipse of the sum of their covariances) — unless, with
-//! known ids, the track's mean fits the update's detections better, in
+//! outside the 99.9 % ellipse of the sum of their covariances) — unless the
+//! track's mean fits the update's detections better (by their ids, or, with
+//! colours only, each against the nearest landmark of its colour), in
 //! which case the cloud is moved onto the track (a tight cloud settled on a
 //! slightly wrong pose cannot diffuse out of it; outliers-5's seed 43 sat
-//! 0.7 m off for 600 steps). It restarts from the cloud at the next
+//! 0.7 m off for 600 steps, and camera-90-noisy's seed 3 0.6 m off for 500,
+//! the track restarted onto it every few steps). It restarts from the cloud at the next
 //! concentrated update. When the track gives way it restarts at the cloud's
 //! mean with the covariance of either being right (`½ Pc + ½ (Pt + d dᵀ)`
 //! about the cloud's mean, `d` the difference): a cloud short of distinct
@@ -509,7 +511,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let d = diff(prior.pose, cloud.pose);
         let apart = nees(&both, d);
         if apart.is_nan() || apart >= DISAGREE_NEES {
-            if !self.track_fits_better(prior.pose, cloud.pose, assoc) {
+            if !self.track_fits_better(prior.pose, cloud.pose, assoc, map) {
                 self.track = Some(Estimate {
                     cov: disagreement_cov(&cloud.cov, &prior.cov, d),
                     ..cloud
@@ -534,19 +536,50 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         };
     }
 
-    /// Whether this update's known-id detections (at least
-    /// [`MIN_DETECTIONS_TO_DISAGREE`] of them, all with ids) fit the track's
-    /// mean better than the cloud's by [`TRACK_WINS_NATS`] of the floored
-    /// log-likelihood.
-    fn track_fits_better(&self, track: Pose, cloud: Pose, assoc: &[Assoc]) -> bool {
-        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
-            || !assoc
-                .iter()
-                .all(|a| matches!(a.target, Target::Known { .. }))
-        {
+    /// Whether this update's detections (at least
+    /// [`MIN_DETECTIONS_TO_DISAGREE`] of them, all with ids or all colour
+    /// only) fit the track's mean better than the cloud's by
+    /// [`TRACK_WINS_NATS`] of the floored log-likelihood.
+    fn track_fits_better<const L: usize>(
+        &self,
+        track: Pose,
+        cloud: Pose,
+        assoc: &[Assoc],
+        map: &Map<L>,
+    ) -> bool {
+        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE {
             return false;
         }
-        self.known_fit(track, assoc) > self.known_fit(cloud, assoc) + TRACK_WINS_NATS
+        if assoc
+            .iter()
+            .all(|a| matches!(a.target, Target::Known { .. }))
+        {
+            return self.known_fit(track, assoc) > self.known_fit(cloud, assoc) + TRACK_WINS_NATS;
+        }
+        if assoc.iter().all(|a| matches!(a.target, Target::Class(_))) {
+            return self.class_fit(track, assoc, map)
+                > self.class_fit(cloud, assoc, map) + TRACK_WINS_NATS;
+        }
+        false
+    }
+
+    /// The floored log-likelihood of the update's colour-only detections at
+    /// `p`, each against the landmark of its colour nearest in bearing.
+    fn class_fit<const L: usize>(&self, p: Pose, assoc: &[Assoc], map: &Map<L>) -> f32 {
+        let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
+        let floor = kernel::max(self.config.outlier_floor(), -0.5 * GATE_SIGMAS_SQ);
+        let mut sum = 0.0f32;
+        for a in assoc {
+            if let Target::Class(class) = a.target {
+                let mut best = floor;
+                for l in map.iter().filter(|l| l.class == class) {
+                    let e = wrap(a.bearing - bearing_from(p, l.x, l.y));
+                    best = kernel::max(best, -inv2var * e * e);
+                }
+                sum += best;
+            }
+        }
+        sum
     }
 
     /// The floored log-likelihood of the update's known-id detections at
