@@ -80,7 +80,11 @@
 //! detections agree with the track (a step of mostly confused colours and
 //! outliers) leaves it at its prediction; it used to restart it from the
 //! cloud, with the cloud's covariance, and an impoverished cloud then set
-//! the track's error at several times its σ for hundreds of steps. Its cost is
+//! the track's error at several times its σ for hundreds of steps. With
+//! known ids, though, such an update whose detections the cloud's mean
+//! explains better gives the track way to the cloud (as when they
+//! disagree): a track whose error outgrew its gate after a blind drive
+//! otherwise refuses every detection and is never corrected. Its cost is
 //! O(detections × landmarks) per update (colour-only: per iterate, plus
 //! O(detections²) to keep one landmark per detection), independent of the
 //! particle count.
@@ -519,6 +523,14 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             // The cloud is stuck on a worse fit than the track (a tight
             // cloud cannot diffuse to a mode a metre away): it follows.
             self.shift_cloud(d);
+        } else if self.step_refuses_track(prior.pose, cloud.pose, assoc) {
+            // The track's gate shuts out the detections that would correct
+            // it, and no update would ever move it: it gives way.
+            self.track = Some(Estimate {
+                cov: disagreement_cov(&cloud.cov, &prior.cov, d),
+                ..cloud
+            });
+            return;
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some(t) if t.pose.is_finite() => Some(Estimate {
@@ -547,6 +559,31 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return false;
         }
         self.known_fit(track, assoc) > self.known_fit(cloud, assoc) + TRACK_WINS_NATS
+    }
+
+    /// Whether this update's known-id detections (at least
+    /// [`MIN_DETECTIONS_TO_DISAGREE`], all with ids: one or two bearings
+    /// cannot tell a frozen track from an odd detection, see obs-one) refuse
+    /// the track while the cloud explains them: fewer than half of them inside
+    /// the gate at the track's mean, and a better fit at the cloud's by
+    /// [`TRACK_WINS_NATS`]. A track whose error has outgrown the gate (a
+    /// heading 12° off after a blind drive, against a gate of 4σ = 8°) is
+    /// never corrected: the gated update leaves out every detection, so
+    /// it keeps its prediction, and its covariance, near the cloud's,
+    /// hides the disagreement (seeds 1068 and 1149 at 60° of view: the
+    /// cloud back within 0.1 m, the track frozen a metre off for 250
+    /// steps).
+    fn step_refuses_track(&self, track: Pose, cloud: Pose, assoc: &[Assoc]) -> bool {
+        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
+            || !assoc
+                .iter()
+                .all(|a| matches!(a.target, Target::Known { .. }))
+        {
+            return false;
+        }
+        let (_, gate) = self.bearing_gate();
+        2 * known_inside(track, assoc, gate).0 < assoc.len()
+            && self.known_fit(cloud, assoc) > self.known_fit(track, assoc) + TRACK_WINS_NATS
     }
 
     /// The floored log-likelihood of the update's known-id detections at
@@ -1161,6 +1198,58 @@ mod tests {
         }
         let gn = inverse(&gn).unwrap();
         assert!(both[3] > gn[3] && both[5] > gn[5], "{both:?} {gn:?}");
+    }
+
+    #[test]
+    fn a_track_the_detections_refuse_gives_way_to_the_cloud() {
+        use crate::filter::FilterConfig;
+        use crate::hal::Detection;
+        use crate::map::{Bounds, Class, Landmark};
+        use rand_core::SeedableRng;
+        // Eight landmarks all round, seen exactly from the origin: the
+        // cloud there, the track 12° off in heading with a covariance
+        // (5° of heading) that agrees with the cloud's mean by NEES, so
+        // every bearing lies beyond the track's 4σ gate.
+        let mut map: Map<8> = Map::new(Bounds::square(40.0)).unwrap();
+        for i in 0..8u16 {
+            let a = f32::from(i) * 0.25 * math::PI;
+            let (s, c) = kernel::sin_cos(a);
+            map.push(Landmark::new(i, 15.0 * c, 15.0 * s, Class::Red))
+                .unwrap();
+        }
+        let dets: heapless::Vec<Detection, 8> = map
+            .iter()
+            .map(|l| Detection::with_id(Pose::ORIGIN.bearing_to(l.x, l.y), l.class, l.id))
+            .collect();
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(7);
+        let mut pf: ParticleFilter<500> = ParticleFilter::new(FilterConfig::default());
+        pf.init_around(Pose::ORIGIN, [0.05, 0.05, 0.01], 500, &mut rng)
+            .unwrap();
+        for _ in 0..3 {
+            pf.update(&dets, &map, &mut rng).unwrap();
+        }
+        assert!(pf.is_refined());
+        let off = 12.0f32.to_radians();
+        let cov = [0.01, 0.0, 0.0, 0.01, 0.0, 5.0f32.to_radians().powi(2)];
+        pf.track = Some(Estimate {
+            pose: Pose {
+                theta: off,
+                ..Pose::ORIGIN
+            },
+            cov,
+            n_eff: 500.0,
+        });
+        let cloud = pf.cloud_estimate();
+        let mut both = cov;
+        for (v, c) in both.iter_mut().zip(&cloud.cov) {
+            *v += *c;
+        }
+        assert!(nees(&both, diff(pf.estimate().pose, cloud.pose)) < DISAGREE_NEES);
+        pf.update(&dets, &map, &mut rng).unwrap();
+        // It restarts at the cloud's mean instead of keeping its
+        // prediction (12° off) for as long as the gate shuts it out.
+        let t = pf.estimate();
+        assert!(pf.is_refined() && t.pose.theta.abs() < 0.02, "{t:?}");
     }
 
     #[test]
