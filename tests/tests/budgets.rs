@@ -161,9 +161,8 @@ fn measure_qemu(dir: &Path, measured: &mut Metrics) {
             "the fixed-point M0 scenario lost track at {} particles",
             c.particles
         );
-        // It exists to be cheaper than soft float: at least 1.5 times
-        // (1.85–2.84 today; the issue's target is four times:
-        // docs/BENCHMARKS.md has where it stands).
+        // It exists to be cheaper than soft float: issue 14's target is
+        // four times (7.6–13.8 today: docs/BENCHMARKS.md, phase 4).
         let (f, s) = (
             fx.step_instructions_per_particle_step(c),
             m0.step_instructions_per_particle_step(
@@ -171,7 +170,7 @@ fn measure_qemu(dir: &Path, measured: &mut Metrics) {
                     .unwrap_or_else(|| panic!("no float case {}", c.label())),
             ),
         );
-        assert!(1.5 * f <= s, "{}: fixed {f:.0} vs float {s:.0}", c.label());
+        assert!(4.0 * f <= s, "{}: fixed {f:.0} vs float {s:.0}", c.label());
     }
     bench::qemu_metrics_in(&fx, "qemu_m0_fixed", measured);
 }

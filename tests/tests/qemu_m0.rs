@@ -3,12 +3,13 @@
 //! in-process node (`sil`) byte for byte, for its float node (soft float)
 //! and for its fixed-point node (`--arith fixed`); the host refuses a node
 //! of the other arithmetic, and a configuration over the board's particle
-//! capacity, before it starts.
+//! capacity, before it starts; and each node's RAM at that capacity,
+//! `.bss` and the running node's deepest stack, fits the board's RAM.
 //!
 //! Skips loudly without `qemu-system-arm` unless `CI` is set (as the other
 //! QEMU tests do).
 
-use host_sim::config::SimConfig;
+use host_sim::config::{Correspondence, SimConfig};
 use host_sim::output::trace_csv;
 use host_sim::qemu::{self, QemuError};
 use host_sim::sim::{self, Arith, SimError, Target};
@@ -18,6 +19,13 @@ use std::sync::OnceLock;
 
 /// The M0 board's particle capacity (`PARTICLES` in its `src/main.rs`).
 const M0_PARTICLES: u32 = 512;
+
+/// The RAM the M0 nodes link for (`memory-microbit.x`: the nRF51822's
+/// 32 KB option; the micro:bit v1 has 16 KB).
+const M0_RAM_BYTES: u64 = 32 * 1024;
+
+/// What the nodes must leave free at their deepest (README.md's margin).
+const M0_RAM_MARGIN_BYTES: u64 = 1024;
 
 /// The fixed-point node's ELF (built with the float one by [`m0_elf`]), or
 /// `None` where that skips.
@@ -144,5 +152,53 @@ fn over_capacity_is_refused_with_the_capacity_named() {
             "{} particles ran on a {M0_PARTICLES}-particle board",
             c.particles
         ),
+    }
+}
+
+/// The stack high-water mark the node reports (`Stats`' `stack_peak_bytes`:
+/// the board paints its stack at reset and again once the node is built).
+fn stack_peak(out: &sim::RunOutput) -> u64 {
+    let peak = out
+        .link
+        .as_ref()
+        .and_then(|l| l.firmware.as_ref())
+        .and_then(|f| f.stack_peak_bytes)
+        .unwrap_or_else(|| panic!("the M0 node reports no stack peak: {:?}", out.link));
+    u64::from(peak)
+}
+
+#[test]
+fn each_node_fits_its_ram_at_capacity() {
+    let (Some(float_elf), Some(fixed_elf)) = (m0_elf(), m0_fixed_elf()) else {
+        return;
+    };
+    // At the capacity, from a global start (the progressive-correction
+    // stages run: this seed converges at step 2), colours only: README.md's
+    // deepest case. Three steps: each is seconds of soft float at 512
+    // particles.
+    let mut c = tests::cfg(3, 2);
+    c.particles = M0_PARTICLES;
+    c.correspondence = Correspondence::Class;
+    for (elf, arith) in [(float_elf, Arith::Float), (fixed_elf, Arith::Fixed)] {
+        let out = run_arith(&c, Target::QemuM0(Some(elf.clone())), arith).expect("qemu-m0 run");
+        let peak = stack_peak(&out);
+        let ram = host_sim::bench::elf_sizes(&elf)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .static_ram();
+        let _ = writeln!(
+            std::io::stderr(),
+            "M0 {} node at {M0_PARTICLES} particles: .data+.bss {ram} B, stack peak {peak} B, \
+             {} B of {M0_RAM_BYTES} free",
+            arith.name(),
+            M0_RAM_BYTES.saturating_sub(ram + peak)
+        );
+        // Something was measured: serving frames and stepping a filter
+        // takes kilobytes.
+        assert!(peak > 2048, "{}: stack peak {peak} B", arith.name());
+        assert!(
+            ram + peak + M0_RAM_MARGIN_BYTES <= M0_RAM_BYTES,
+            "{}: .bss {ram} B + stack {peak} B + margin {M0_RAM_MARGIN_BYTES} B > {M0_RAM_BYTES} B",
+            arith.name()
+        );
     }
 }

@@ -28,6 +28,10 @@
 pub mod bench;
 pub mod cycles;
 pub mod node;
+// The M4F board's high-water mark (cortex-m-rt paints the stack at reset),
+// the same code for the same linker symbols: `Stats` carries it.
+#[path = "../../qemu-mps2-an386/src/stack.rs"]
+pub mod stack;
 pub mod uart;
 
 use cortex_m_rt::{exception, ExceptionFrame};

@@ -46,8 +46,10 @@ pub fn serve<const N: usize, A: Arith>(node: &'static mut Node<N, A>) -> ! {
         PLAN,
         core::mem::size_of::<Node<N, A>>()
     );
-    #[cfg(feature = "stack-probe")]
-    let mut deepest = probe::paint();
+    // Building the node in its static took far more stack than serving it
+    // does: measure from here (`Stats` reports the running node's peak).
+    crate::stack::repaint();
+    node.set_stack_probe(crate::stack::peak_bytes);
     let mut buf = [0u8; 8];
     loop {
         let n = match uart.read(&mut buf) {
@@ -64,14 +66,6 @@ pub fn serve<const N: usize, A: Arith>(node: &'static mut Node<N, A>) -> ! {
         }
         if node.reboot_requested() {
             cortex_m::peripheral::SCB::sys_reset();
-        }
-        #[cfg(feature = "stack-probe")]
-        {
-            let used = probe::used();
-            if used > deepest {
-                deepest = used;
-                hprintln!("stack: {} bytes used", used);
-            }
         }
     }
 }
@@ -111,62 +105,3 @@ macro_rules! node_main {
     };
 }
 
-/// The stack's high-water mark (feature `stack-probe`): the free RAM between
-/// the end of `.bss` and the stack is painted at boot, and the lowest word
-/// no longer painted is the deepest the stack has been.
-#[cfg(feature = "stack-probe")]
-mod probe {
-    const PAINT: u32 = 0x5aa5_c33c;
-
-    extern "C" {
-        static mut __sheap: u32;
-        static _stack_start: u32;
-    }
-
-    /// The end of `.bss` and the top of the stack (cortex-m-rt's linker
-    /// symbols; only their addresses are taken).
-    fn bounds() -> (*mut u32, *mut u32) {
-        (
-            core::ptr::addr_of_mut!(__sheap),
-            core::ptr::addr_of!(_stack_start) as *mut u32,
-        )
-    }
-
-    /// Paints from the end of `.bss` to 256 bytes below the current stack
-    /// pointer; returns the bytes the stack uses now.
-    pub fn paint() -> usize {
-        let (low, top) = bounds();
-        let sp = cortex_m::register::msp::read() as usize;
-        let mut p = low;
-        while (p as usize) + 256 < sp {
-            #[allow(unsafe_code)]
-            // SAFETY: `p` is in RAM between the end of `.bss` and below the
-            // live stack: memory nothing uses.
-            unsafe {
-                p.write_volatile(PAINT);
-                p = p.add(1);
-            }
-        }
-        top as usize - sp
-    }
-
-    /// The bytes of stack ever used since [`paint`].
-    pub fn used() -> usize {
-        let (low, top) = bounds();
-        let mut p = low;
-        loop {
-            #[allow(unsafe_code)]
-            // SAFETY: reads the painted region word by word, stopping at
-            // the first word the stack has overwritten.
-            let w = unsafe { p.read_volatile() };
-            if w != PAINT {
-                return top as usize - p as usize;
-            }
-            #[allow(unsafe_code)]
-            // SAFETY: still below the stack top (the stack wrote above).
-            unsafe {
-                p = p.add(1);
-            }
-        }
-    }
-}
