@@ -104,4 +104,3 @@ macro_rules! node_main {
         }
     };
 }
-
