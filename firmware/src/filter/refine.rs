@@ -325,6 +325,22 @@ fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32,
     }
 }
 
+/// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
+/// detections, every one with an id.
+fn known_only(assoc: &[Assoc]) -> bool {
+    assoc.len() >= MIN_DETECTIONS_TO_DISAGREE
+        && assoc
+            .iter()
+            .all(|a| matches!(a.target, Target::Known { .. }))
+}
+
+/// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
+/// detections, every one with a colour only.
+fn class_only(assoc: &[Assoc]) -> bool {
+    assoc.len() >= MIN_DETECTIONS_TO_DISAGREE
+        && assoc.iter().all(|a| matches!(a.target, Target::Class(_)))
+}
+
 /// `x − m` with the heading wrapped.
 fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
@@ -525,7 +541,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             // The cloud is stuck on a worse fit than the track (a tight
             // cloud cannot diffuse to a mode a metre away): it follows.
             self.shift_cloud(d);
-        } else if self.step_refuses_track(prior.pose, cloud.pose, assoc) {
+        } else if self.step_refuses_track(prior.pose, cloud.pose, assoc, map) {
             // The track's gate shuts out the detections that would correct
             // it, and no update would ever move it: it gives way.
             self.track = Some(Estimate {
@@ -559,39 +575,8 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         assoc: &[Assoc],
         map: &Map<L>,
     ) -> bool {
-        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE {
-            return false;
-        }
-        if assoc
-            .iter()
-            .all(|a| matches!(a.target, Target::Known { .. }))
-        {
-            return self.known_fit(track, assoc) > self.known_fit(cloud, assoc) + TRACK_WINS_NATS;
-        }
-        if assoc.iter().all(|a| matches!(a.target, Target::Class(_))) {
-            return self.class_fit(track, assoc, map)
-                > self.class_fit(cloud, assoc, map) + TRACK_WINS_NATS;
-        }
-        false
-    }
-
-    /// The floored log-likelihood of the update's colour-only detections at
-    /// `p`, each against the landmark of its colour nearest in bearing.
-    fn class_fit<const L: usize>(&self, p: Pose, assoc: &[Assoc], map: &Map<L>) -> f32 {
-        let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
-        let floor = kernel::max(self.config.outlier_floor(), -0.5 * GATE_SIGMAS_SQ);
-        let mut sum = 0.0f32;
-        for a in assoc {
-            if let Target::Class(class) = a.target {
-                let mut best = floor;
-                for l in map.iter().filter(|l| l.class == class) {
-                    let e = wrap(a.bearing - bearing_from(p, l.x, l.y));
-                    best = kernel::max(best, -inv2var * e * e);
-                }
-                sum += best;
-            }
-        }
-        sum
+        (known_only(assoc) || class_only(assoc))
+            && self.fit(track, assoc, map) > self.fit(cloud, assoc, map) + TRACK_WINS_NATS
     }
 
     /// Whether this update's known-id detections (at least
@@ -606,29 +591,46 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// hides the disagreement (seeds 1068 and 1149 at 60° of view: the
     /// cloud back within 0.1 m, the track frozen a metre off for 250
     /// steps).
-    fn step_refuses_track(&self, track: Pose, cloud: Pose, assoc: &[Assoc]) -> bool {
-        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
-            || !assoc
-                .iter()
-                .all(|a| matches!(a.target, Target::Known { .. }))
-        {
+    fn step_refuses_track<const L: usize>(
+        &self,
+        track: Pose,
+        cloud: Pose,
+        assoc: &[Assoc],
+        map: &Map<L>,
+    ) -> bool {
+        if !known_only(assoc) {
             return false;
         }
         let (_, gate) = self.bearing_gate();
         2 * known_inside(track, assoc, gate).0 < assoc.len()
-            && self.known_fit(cloud, assoc) > self.known_fit(track, assoc) + TRACK_WINS_NATS
+            && self.fit(cloud, assoc, map) > self.fit(track, assoc, map) + TRACK_WINS_NATS
     }
 
-    /// The floored log-likelihood of the update's known-id detections at
-    /// `p` (the particles' robust measurement model).
-    fn known_fit(&self, p: Pose, assoc: &[Assoc]) -> f32 {
+    /// The floored log-likelihood of the update's detections at `p` (the
+    /// particles' robust measurement model): a known-id detection against
+    /// its landmark, floored at the outlier floor; a colour-only one against
+    /// the landmark of its colour nearest in bearing, floored no lower than
+    /// the gate (−½ · 16 variances: a colour the map does not hold near the
+    /// bearing costs no more than a miss).
+    fn fit<const L: usize>(&self, p: Pose, assoc: &[Assoc], map: &Map<L>) -> f32 {
         let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
         let floor = self.config.outlier_floor();
+        let class_floor = kernel::max(floor, -0.5 * GATE_SIGMAS_SQ);
+        let ll = |z: f32, x: f32, y: f32| {
+            let e = wrap(z - bearing_from(p, x, y));
+            -inv2var * e * e
+        };
         let mut sum = 0.0f32;
         for a in assoc {
-            if let Target::Known { x, y } = a.target {
-                let e = wrap(a.bearing - bearing_from(p, x, y));
-                sum += kernel::max(-inv2var * e * e, floor);
+            match a.target {
+                Target::Known { x, y } => sum += kernel::max(ll(a.bearing, x, y), floor),
+                Target::Class(class) => {
+                    let mut best = class_floor;
+                    for l in map.iter().filter(|l| l.class == class) {
+                        best = kernel::max(best, ll(a.bearing, l.x, l.y));
+                    }
+                    sum += best;
+                }
             }
         }
         sum
@@ -651,11 +653,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         assoc: &[Assoc],
         map: &Map<L>,
     ) -> Option<(Estimate, f32)> {
-        if assoc.len() < MIN_DETECTIONS_TO_DISAGREE
-            || !assoc
-                .iter()
-                .all(|a| matches!(a.target, Target::Known { .. }))
-        {
+        if !known_only(assoc) {
             return None;
         }
         let (var, gate) = self.bearing_gate();
@@ -713,7 +711,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return None;
         }
         let wins = LOCAL_WINS_NATS;
-        let gain = self.known_fit(polished.pose, assoc) - self.known_fit(m, assoc);
+        let gain = self.fit(polished.pose, assoc, map) - self.fit(m, assoc, map);
         (polished.pose.is_finite() && gain > wins).then_some((polished, gain))
     }
 
