@@ -341,7 +341,8 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     };
     let dets = &pass.dets;
     // Built at the block's first class detection (`None`: exhaustive).
-    let mut bound: Option<Option<BlockBound<L>>> = None;
+    let mut bound: Option<BlockBound<L>> = None;
+    let mut bound_built = false;
     let mut cands: Vec<u16, L> = Vec::new();
     let mut i = 0;
     while i < dets.len() {
@@ -381,8 +382,10 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 }
             }
             Target::Class(class) => {
-                let bound =
-                    bound.get_or_insert_with(|| BlockBound::new(xs, ys, ts, &pass.prune, map));
+                if !bound_built {
+                    BlockBound::build(&mut bound, xs, ys, ts, &pass.prune, map);
+                    bound_built = true;
+                }
                 // Skips only landmarks that cannot change the term for any
                 // particle of the block (`filter::prune`'s invariant, which
                 // a change to this term must keep); `None`: all of them.

@@ -98,7 +98,7 @@ use crate::map::{Bounds, Map};
 use crate::math::{self, PI};
 use crate::model::{Integration, Motion, Pose};
 use crate::sampling;
-use measurement::{associate, Lik, Pass, Target};
+use measurement::{associate, Assoc, Lik, Pass, Target};
 use rand_core::Rng;
 
 /// The filter's summary of its belief.
@@ -438,11 +438,10 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let n = self.len as f32;
 
         let floor = self.config.outlier_floor();
-        let pass = Pass::new(&self.config, &assoc, Lik::Robust(floor), map.bounds());
         // One pass: log-likelihoods into scratch, and the moments of the
         // weights the full update would give (effective sample size,
         // estimate) with augmented MCL's likelihood average.
-        let moments = self.weigh(&pass, map);
+        let moments = self.weigh_full(&assoc, floor, map);
         self.track_likelihood(assoc.len(), &moments, class_only);
         if !class_only {
             self.follow_lost(assoc.len(), &moments);
@@ -461,41 +460,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.apply_full(&moments);
             report.n_eff = full_ess;
         } else {
-            // Progressive correction: on the plain Gaussian likelihood while
-            // the cloud is spread (a smooth landscape to converge on), on the
-            // robust one once it has converged (so an outlier cannot drag it).
-            let lik = if self.position_spread() < self.config.robust_stages_below_m {
-                Lik::Robust(floor)
-            } else {
-                Lik::Gaussian
-            };
-            let pass = Pass::new(&self.config, &assoc, lik, map.bounds());
-            // A converged cloud whose prior weights are already below a
-            // stage's budget would leave the first stage nothing to spend
-            // (β ≈ 0, then a full-width jitter that throws away what the
-            // cloud knew): resample it first, without jitter. (A spread
-            // cloud keeps the jitter: it is the diversity it converges by.)
-            if matches!(lik, Lik::Robust(_)) && self.n_eff() < self.config.stage_ess * n {
-                self.resample_to(self.len, rng);
-            }
-            let mut remaining = 1.0f32;
-            while report.stages < self.config.max_stages && remaining > 0.0 {
-                self.log_likelihoods(&pass, map);
-                let beta = self.stage_beta(remaining);
-                self.apply(beta);
-                remaining = if beta >= remaining {
-                    0.0
-                } else {
-                    remaining - beta
-                };
-                report.stages += 1;
-                report.n_eff = self.n_eff();
-                if remaining > 0.0 {
-                    self.resample_to(self.len, rng);
-                    self.roughen(map.bounds(), report.stages, rng);
-                }
-            }
-            report.dropped = remaining;
+            self.correct_progressively(&assoc, floor, map, &mut report, rng);
         }
         if report.n_eff < self.config.resample_ess * self.len as f32 {
             self.resample(rng);
@@ -505,6 +470,77 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.refine(&assoc, map, &report);
         self.spread = self.cloud_estimate().position_sigma();
         Ok(report)
+    }
+
+    /// The weighing pass of [`Self::update`] on the robust likelihood
+    /// (floored at `floor`): its [`Pass`] and block buffers live in this
+    /// frame only, never inlined, so they are off the stack by the time the
+    /// refinement (the other deep phase of an update) runs. On a 16 KB
+    /// Cortex-M0 that is what makes a node fit (the micro:bit board's
+    /// README has the numbers).
+    #[inline(never)]
+    fn weigh_full<const L: usize>(
+        &mut self,
+        assoc: &[Assoc],
+        floor: f32,
+        map: &Map<L>,
+    ) -> moments::Moments {
+        let pass = Pass::new(&self.config, assoc, Lik::Robust(floor), map.bounds());
+        self.weigh(&pass, map)
+    }
+
+    /// Progressive correction (see the module docs): in stages, each
+    /// taking the largest fraction of the log-likelihood that keeps
+    /// `stage_ess × n` effective particles, resampling and roughening
+    /// between them; what the stage budget cannot absorb is dropped
+    /// (`report.dropped`). Never inlined, for the same reason as
+    /// [`Self::weigh_full`]: its pass is off the stack before the
+    /// refinement runs.
+    #[inline(never)]
+    fn correct_progressively<const L: usize, R: Rng + ?Sized>(
+        &mut self,
+        assoc: &[Assoc],
+        floor: f32,
+        map: &Map<L>,
+        report: &mut UpdateReport,
+        rng: &mut R,
+    ) {
+        let n = self.len as f32;
+        // On the plain Gaussian likelihood while the cloud is spread (a
+        // smooth landscape to converge on), on the robust one once it has
+        // converged (so an outlier cannot drag it).
+        let lik = if self.position_spread() < self.config.robust_stages_below_m {
+            Lik::Robust(floor)
+        } else {
+            Lik::Gaussian
+        };
+        let pass = Pass::new(&self.config, assoc, lik, map.bounds());
+        // A converged cloud whose prior weights are already below a
+        // stage's budget would leave the first stage nothing to spend
+        // (β ≈ 0, then a full-width jitter that throws away what the
+        // cloud knew): resample it first, without jitter. (A spread
+        // cloud keeps the jitter: it is the diversity it converges by.)
+        if matches!(lik, Lik::Robust(_)) && self.n_eff() < self.config.stage_ess * n {
+            self.resample_to(self.len, rng);
+        }
+        let mut remaining = 1.0f32;
+        while report.stages < self.config.max_stages && remaining > 0.0 {
+            self.log_likelihoods(&pass, map);
+            let beta = self.stage_beta(remaining);
+            self.apply(beta);
+            remaining = if beta >= remaining {
+                0.0
+            } else {
+                remaining - beta
+            };
+            report.stages += 1;
+            report.n_eff = self.n_eff();
+            if remaining > 0.0 {
+                self.resample_to(self.len, rng);
+                self.roughen(map.bounds(), report.stages, rng);
+            }
+        }
+        report.dropped = remaining;
     }
 }
 

@@ -212,6 +212,7 @@ pub(super) struct BlockBound<const L: usize> {
 impl<const L: usize> BlockBound<L> {
     /// The bound of the block `xs`, `ys`, `ts` (`None`: nothing prunable,
     /// run the exhaustive loop).
+    #[cfg(test)]
     pub(super) fn new(
         xs: &[f32],
         ys: &[f32],
@@ -219,13 +220,30 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> Option<Self> {
+        let mut slot = None;
+        Self::build(&mut slot, xs, ys, ts, levels, map);
+        slot
+    }
+
+    /// [`Self::new`] into `slot`, in place: a bound is over a kilobyte
+    /// (48 landmarks), and returning it by value put two copies in the
+    /// measurement pass's frame, on a Cortex-M0 with 16 KB of RAM.
+    pub(super) fn build(
+        slot: &mut Option<Self>,
+        xs: &[f32],
+        ys: &[f32],
+        ts: &[f32],
+        levels: &Levels,
+        map: &Map<L>,
+    ) {
+        *slot = None;
         // Candidates are `u16` indices (a map's ids are `u16` too).
         if levels.is_off() || L > usize::from(u16::MAX) {
-            return None;
+            return;
         }
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
         if len == 0 {
-            return None;
+            return;
         }
         let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
         let (mut x0, mut x1, mut y0, mut y1) = (xs[0], xs[0], ys[0], ys[0]);
@@ -247,7 +265,7 @@ impl<const L: usize> BlockBound<L> {
             hi = if d > hi { d } else { hi };
         }
         if !finite {
-            return None;
+            return;
         }
         let ht = 0.5 * (hi - lo);
         let b = ht + MARGIN_RAD;
@@ -266,7 +284,7 @@ impl<const L: usize> BlockBound<L> {
             .max(math::abs(y1));
         let spread_ok = b <= MAX_SPREAD_RAD && rho.is_finite() && big.is_finite();
         if !spread_ok && levels.same != Level::Below && levels.other != Level::Below {
-            return None;
+            return;
         }
         let (sb, cb) = kernel::sin_cos(b);
         let heading = {
@@ -291,12 +309,12 @@ impl<const L: usize> BlockBound<L> {
             }
         };
         let (below_same, below_other) = (below(levels.same), below(levels.other));
-        let mut out = BlockBound {
+        let out = slot.insert(BlockBound {
             heading,
             lms: [Bound::KEEP; L],
             order: [0; L],
             start: [0; Class::COUNT + 1],
-        };
+        });
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
             // A level that is always below the floor needs no geometry.
@@ -361,7 +379,9 @@ impl<const L: usize> BlockBound<L> {
                 *n += 1;
             }
         }
-        any.then_some(out)
+        if !any {
+            *slot = None;
+        }
     }
 
     /// The block centre's measured direction for a detection whose bearing

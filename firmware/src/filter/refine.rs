@@ -468,7 +468,10 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     }
 
     /// Refines the estimate on the update's associated detections (see the
-    /// module docs), after the cloud's update.
+    /// module docs), after the cloud's update. Never inlined: its
+    /// per-detection arrays then share no frame with the update's
+    /// weighing pass (the deeper of the two on a 16 KB Cortex-M0).
+    #[inline(never)]
     pub(super) fn refine<const L: usize>(
         &mut self,
         assoc: &[Assoc],
