@@ -147,7 +147,7 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
         pass: &Pass,
         prep: &Self::Prepared,
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         view: &mut Self::Views,
     );
 
@@ -168,7 +168,7 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
         pass: &Pass,
         prep: &Self::Prepared,
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         view: &mut Self::Views,
         origin: Pose,
         track: Option<f32>,
@@ -332,7 +332,7 @@ impl Arith for Float {
         pass: &Pass,
         _: &(),
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         _: &mut FloatScratch,
     ) {
         measurement::ll_block(lanes, out, pass, map, buf);
@@ -347,7 +347,7 @@ impl Arith for Float {
         pass: &Pass,
         _: &(),
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         scratch: &mut FloatScratch,
         origin: Pose,
         track: Option<f32>,

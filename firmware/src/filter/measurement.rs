@@ -122,7 +122,7 @@ pub(super) fn ll_block<const L: usize>(
     out: &mut [u32],
     pass: &Pass,
     map: &Map<L>,
-    buf: &mut BlockBuf,
+    buf: &mut BlockBuf<L>,
 ) {
     block_log_likelihoods(xs, ys, ts, pass, map, buf);
     for k in 0..out.len() {
@@ -143,7 +143,7 @@ pub(super) fn weigh_block<const L: usize>(
     out: &mut [u32],
     pass: &Pass,
     map: &Map<L>,
-    buf: &mut BlockBuf,
+    buf: &mut BlockBuf<L>,
     (v, t): (&mut [f32; BLOCK], &mut [f32; BLOCK]),
     origin: Pose,
     track: Option<f32>,
@@ -275,22 +275,25 @@ impl Pass {
     }
 }
 
-/// A block's working arrays: heading unit vectors, log-likelihoods and the
-/// best class match so far.
-pub(super) struct BlockBuf {
+/// A block's working arrays: heading unit vectors, log-likelihoods, the
+/// best class match so far and the block's pruning bound over the map's
+/// `L` landmarks (built at its first class detection).
+pub(super) struct BlockBuf<const L: usize> {
     pub(super) c: [f32; BLOCK],
     pub(super) s: [f32; BLOCK],
     pub(super) ll: [f32; BLOCK],
     pub(super) best: [f32; BLOCK],
+    pub(super) bound: BlockBound<L>,
 }
 
-impl BlockBuf {
+impl<const L: usize> BlockBuf<L> {
     pub(super) fn new() -> Self {
         BlockBuf {
             c: [0.0; BLOCK],
             s: [0.0; BLOCK],
             ll: [0.0; BLOCK],
             best: [0.0; BLOCK],
+            bound: BlockBound::EMPTY,
         }
     }
 }
@@ -315,7 +318,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     ts: &[f32],
     pass: &Pass,
     map: &Map<L>,
-    buf: &mut BlockBuf,
+    buf: &mut BlockBuf<L>,
 ) {
     let len = xs.len().min(BLOCK);
     let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
@@ -340,9 +343,9 @@ pub(super) fn block_log_likelihoods<const L: usize>(
         1.0
     };
     let dets = &pass.dets;
-    // Built at the block's first class detection (`None`: exhaustive).
-    let mut bound: Option<BlockBound<L>> = None;
-    let mut bound_built = false;
+    // Built at the block's first class detection (into `buf.bound`;
+    // false: exhaustive).
+    let mut built: Option<bool> = None;
     let mut cands: Vec<u16, L> = Vec::new();
     let mut i = 0;
     while i < dets.len() {
@@ -382,10 +385,13 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 }
             }
             Target::Class(class) => {
-                if !bound_built {
-                    BlockBound::build(&mut bound, xs, ys, ts, &pass.prune, map);
-                    bound_built = true;
-                }
+                let bound = if *built
+                    .get_or_insert_with(|| buf.bound.build(xs, ys, ts, &pass.prune, map))
+                {
+                    Some(&buf.bound)
+                } else {
+                    None
+                };
                 // Skips only landmarks that cannot change the term for any
                 // particle of the block (`filter::prune`'s invariant, which
                 // a change to this term must keep); `None`: all of them.

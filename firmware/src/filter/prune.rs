@@ -210,6 +210,17 @@ pub(super) struct BlockBound<const L: usize> {
 }
 
 impl<const L: usize> BlockBound<L> {
+    /// A bound to [`Self::build`] into: kept from block to block in the
+    /// pass's [`BlockBuf`](super::measurement::BlockBuf), so the
+    /// measurement pass's frame holds no copy of it (a bound is over a
+    /// kilobyte at 48 landmarks, and a 16 KB Cortex-M0 counts them).
+    pub(super) const EMPTY: Self = BlockBound {
+        heading: (1.0, 0.0),
+        lms: [Bound::KEEP; L],
+        order: [0; L],
+        start: [0; Class::COUNT + 1],
+    };
+
     /// The bound of the block `xs`, `ys`, `ts` (`None`: nothing prunable,
     /// run the exhaustive loop).
     #[cfg(test)]
@@ -220,30 +231,28 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> Option<Self> {
-        let mut slot = None;
-        Self::build(&mut slot, xs, ys, ts, levels, map);
-        slot
+        let mut b = Self::EMPTY;
+        b.build(xs, ys, ts, levels, map).then_some(b)
     }
 
-    /// [`Self::new`] into `slot`, in place: a bound is over a kilobyte
-    /// (48 landmarks), and returning it by value put two copies in the
-    /// measurement pass's frame, on a Cortex-M0 with 16 KB of RAM.
+    /// [`Self::new`] in place: the bound of the block `xs`, `ys`, `ts`
+    /// into `self`; false when nothing is prunable (run the exhaustive
+    /// loop; `self` then holds nothing of use).
     pub(super) fn build(
-        slot: &mut Option<Self>,
+        &mut self,
         xs: &[f32],
         ys: &[f32],
         ts: &[f32],
         levels: &Levels,
         map: &Map<L>,
-    ) {
-        *slot = None;
+    ) -> bool {
         // Candidates are `u16` indices (a map's ids are `u16` too).
         if levels.is_off() || L > usize::from(u16::MAX) {
-            return;
+            return false;
         }
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
         if len == 0 {
-            return;
+            return false;
         }
         let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
         let (mut x0, mut x1, mut y0, mut y1) = (xs[0], xs[0], ys[0], ys[0]);
@@ -265,7 +274,7 @@ impl<const L: usize> BlockBound<L> {
             hi = if d > hi { d } else { hi };
         }
         if !finite {
-            return;
+            return false;
         }
         let ht = 0.5 * (hi - lo);
         let b = ht + MARGIN_RAD;
@@ -284,7 +293,7 @@ impl<const L: usize> BlockBound<L> {
             .max(math::abs(y1));
         let spread_ok = b <= MAX_SPREAD_RAD && rho.is_finite() && big.is_finite();
         if !spread_ok && levels.same != Level::Below && levels.other != Level::Below {
-            return;
+            return false;
         }
         let (sb, cb) = kernel::sin_cos(b);
         let heading = {
@@ -309,12 +318,15 @@ impl<const L: usize> BlockBound<L> {
             }
         };
         let (below_same, below_other) = (below(levels.same), below(levels.other));
-        let out = slot.insert(BlockBound {
-            heading,
-            lms: [Bound::KEEP; L],
-            order: [0; L],
-            start: [0; Class::COUNT + 1],
-        });
+        // What a fresh bound holds (`EMPTY` but for the heading), field by
+        // field: one bound, written where it lives.
+        let out = self;
+        out.heading = heading;
+        for b in out.lms.iter_mut().skip(map.len()) {
+            *b = Bound::KEEP;
+        }
+        out.order = [0; L];
+        out.start = [0; Class::COUNT + 1];
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
             // A level that is always below the floor needs no geometry.
@@ -379,9 +391,7 @@ impl<const L: usize> BlockBound<L> {
                 *n += 1;
             }
         }
-        if !any {
-            *slot = None;
-        }
+        any
     }
 
     /// The block centre's measured direction for a detection whose bearing

@@ -346,7 +346,7 @@ impl Arith for Fixed {
         pass: &Pass,
         prep: &FixedPass,
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         view: &mut FixedViews,
     ) {
         let len = out.len().min(xs.len()).min(ys.len()).min(ts.len());
@@ -383,7 +383,7 @@ impl Arith for Fixed {
         pass: &Pass,
         prep: &FixedPass,
         map: &Map<L>,
-        buf: &mut BlockBuf,
+        buf: &mut BlockBuf<L>,
         view: &mut FixedViews,
         origin: Pose,
         track: Option<f32>,
