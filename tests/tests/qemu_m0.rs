@@ -27,6 +27,12 @@ const M0_RAM_BYTES: u64 = 32 * 1024;
 /// What the nodes must leave free at their deepest (README.md's margin).
 const M0_RAM_MARGIN_BYTES: u64 = 1024;
 
+/// The deepest stack either node may reach (README.md: 11 780 B float,
+/// 11 756 B fixed measured, once the update's phases got frames of their
+/// own): a change that stacks them again fails here, not only when it
+/// outgrows the RAM.
+const M0_STACK_BUDGET_BYTES: u64 = 12 * 1024;
+
 /// The fixed-point node's ELF (built with the float one by [`m0_elf`]), or
 /// `None` where that skips.
 fn m0_fixed_elf() -> Option<PathBuf> {
@@ -195,6 +201,11 @@ fn each_node_fits_its_ram_at_capacity() {
         // Something was measured: serving frames and stepping a filter
         // takes kilobytes.
         assert!(peak > 2048, "{}: stack peak {peak} B", arith.name());
+        assert!(
+            peak <= M0_STACK_BUDGET_BYTES,
+            "{}: stack peak {peak} B > the budget of {M0_STACK_BUDGET_BYTES} B",
+            arith.name()
+        );
         assert!(
             ram + peak + M0_RAM_MARGIN_BYTES <= M0_RAM_BYTES,
             "{}: .bss {ram} B + stack {peak} B + margin {M0_RAM_MARGIN_BYTES} B > {M0_RAM_BYTES} B",

@@ -3,7 +3,7 @@
    data, bss and the stack (cortex-m-rt puts the stack at the top, growing
    down). 32 KiB: the nRF51822's QFAC option, which QEMU models with
    `-global nrf51-soc.sram-size=32768`; the micro:bit v1's 16 KiB (QFAA)
-   cannot hold the float core's 17 KB of stack beside a filter (README.md
+   cannot hold either node's 11.8 KB of stack beside a filter (README.md
    has the arithmetic). */
 MEMORY
 {

@@ -293,7 +293,7 @@ impl<const L: usize> BlockBuf<L> {
             s: [0.0; BLOCK],
             ll: [0.0; BLOCK],
             best: [0.0; BLOCK],
-            bound: BlockBound::EMPTY,
+            bound: BlockBound::UNBUILT,
         }
     }
 }

@@ -186,6 +186,16 @@ struct Bound {
 }
 
 impl Bound {
+    /// Nothing ([`BlockBound::UNBUILT`]'s entries).
+    const ZERO: Bound = Bound {
+        dx: 0.0,
+        dy: 0.0,
+        same: 0.0,
+        other: 0.0,
+        cos_t: 0.0,
+        sin_t: 0.0,
+    };
+
     const KEEP: Bound = Bound {
         dx: 0.0,
         dy: 0.0,
@@ -210,13 +220,15 @@ pub(super) struct BlockBound<const L: usize> {
 }
 
 impl<const L: usize> BlockBound<L> {
-    /// A bound to [`Self::build`] into: kept from block to block in the
-    /// pass's [`BlockBuf`](super::measurement::BlockBuf), so the
-    /// measurement pass's frame holds no copy of it (a bound is over a
-    /// kilobyte at 48 landmarks, and a 16 KB Cortex-M0 counts them).
-    pub(super) const EMPTY: Self = BlockBound {
-        heading: (1.0, 0.0),
-        lms: [Bound::KEEP; L],
+    /// A bound to [`Self::build`] into, holding nothing until then: kept
+    /// from block to block in the pass's
+    /// [`BlockBuf`](super::measurement::BlockBuf), so the measurement
+    /// pass's frame holds no copy of it (a bound is over a kilobyte at 48
+    /// landmarks, and a 16 KB Cortex-M0 counts them). All zeros, so it
+    /// costs no `.rodata` (`build` writes every entry it reads).
+    pub(super) const UNBUILT: Self = BlockBound {
+        heading: (0.0, 0.0),
+        lms: [Bound::ZERO; L],
         order: [0; L],
         start: [0; Class::COUNT + 1],
     };
@@ -231,7 +243,7 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> Option<Self> {
-        let mut b = Self::EMPTY;
+        let mut b = Self::UNBUILT;
         b.build(xs, ys, ts, levels, map).then_some(b)
     }
 
@@ -318,8 +330,8 @@ impl<const L: usize> BlockBound<L> {
             }
         };
         let (below_same, below_other) = (below(levels.same), below(levels.other));
-        // What a fresh bound holds (`EMPTY` but for the heading), field by
-        // field: one bound, written where it lives.
+        // Every entry a fresh bound would hold, field by field: one bound,
+        // written where it lives.
         let out = self;
         out.heading = heading;
         for b in out.lms.iter_mut().skip(map.len()) {
