@@ -186,6 +186,16 @@ struct Bound {
 }
 
 impl Bound {
+    /// Nothing ([`BlockBound::UNBUILT`]'s entries).
+    const ZERO: Bound = Bound {
+        dx: 0.0,
+        dy: 0.0,
+        same: 0.0,
+        other: 0.0,
+        cos_t: 0.0,
+        sin_t: 0.0,
+    };
+
     const KEEP: Bound = Bound {
         dx: 0.0,
         dy: 0.0,
@@ -210,8 +220,22 @@ pub(super) struct BlockBound<const L: usize> {
 }
 
 impl<const L: usize> BlockBound<L> {
+    /// A bound to [`Self::build`] into, holding nothing until then: kept
+    /// from block to block in the pass's
+    /// [`BlockBuf`](super::measurement::BlockBuf), so the measurement
+    /// pass's frame holds no copy of it (a bound is over a kilobyte at 48
+    /// landmarks, and a 16 KB Cortex-M0 counts them). All zeros, so it
+    /// costs no `.rodata` (`build` writes every entry it reads).
+    pub(super) const UNBUILT: Self = BlockBound {
+        heading: (0.0, 0.0),
+        lms: [Bound::ZERO; L],
+        order: [0; L],
+        start: [0; Class::COUNT + 1],
+    };
+
     /// The bound of the block `xs`, `ys`, `ts` (`None`: nothing prunable,
     /// run the exhaustive loop).
+    #[cfg(test)]
     pub(super) fn new(
         xs: &[f32],
         ys: &[f32],
@@ -219,13 +243,28 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> Option<Self> {
+        let mut b = Self::UNBUILT;
+        b.build(xs, ys, ts, levels, map).then_some(b)
+    }
+
+    /// [`Self::new`] in place: the bound of the block `xs`, `ys`, `ts`
+    /// into `self`; false when nothing is prunable (run the exhaustive
+    /// loop; `self` then holds nothing of use).
+    pub(super) fn build(
+        &mut self,
+        xs: &[f32],
+        ys: &[f32],
+        ts: &[f32],
+        levels: &Levels,
+        map: &Map<L>,
+    ) -> bool {
         // Candidates are `u16` indices (a map's ids are `u16` too).
         if levels.is_off() || L > usize::from(u16::MAX) {
-            return None;
+            return false;
         }
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
         if len == 0 {
-            return None;
+            return false;
         }
         let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
         let (mut x0, mut x1, mut y0, mut y1) = (xs[0], xs[0], ys[0], ys[0]);
@@ -247,7 +286,7 @@ impl<const L: usize> BlockBound<L> {
             hi = if d > hi { d } else { hi };
         }
         if !finite {
-            return None;
+            return false;
         }
         let ht = 0.5 * (hi - lo);
         let b = ht + MARGIN_RAD;
@@ -266,7 +305,7 @@ impl<const L: usize> BlockBound<L> {
             .max(math::abs(y1));
         let spread_ok = b <= MAX_SPREAD_RAD && rho.is_finite() && big.is_finite();
         if !spread_ok && levels.same != Level::Below && levels.other != Level::Below {
-            return None;
+            return false;
         }
         let (sb, cb) = kernel::sin_cos(b);
         let heading = {
@@ -291,12 +330,15 @@ impl<const L: usize> BlockBound<L> {
             }
         };
         let (below_same, below_other) = (below(levels.same), below(levels.other));
-        let mut out = BlockBound {
-            heading,
-            lms: [Bound::KEEP; L],
-            order: [0; L],
-            start: [0; Class::COUNT + 1],
-        };
+        // Every entry a fresh bound would hold, field by field: one bound,
+        // written where it lives.
+        let out = self;
+        out.heading = heading;
+        for b in out.lms.iter_mut().skip(map.len()) {
+            *b = Bound::KEEP;
+        }
+        out.order = [0; L];
+        out.start = [0; Class::COUNT + 1];
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
             // A level that is always below the floor needs no geometry.
@@ -361,7 +403,7 @@ impl<const L: usize> BlockBound<L> {
                 *n += 1;
             }
         }
-        any.then_some(out)
+        any
     }
 
     /// The block centre's measured direction for a detection whose bearing
