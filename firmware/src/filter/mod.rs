@@ -475,12 +475,21 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             // (β ≈ 0, then a full-width jitter that throws away what the
             // cloud knew): resample it first, without jitter. (A spread
             // cloud keeps the jitter: it is the diversity it converges by.)
-            if matches!(lik, Lik::Robust(_)) && self.n_eff() < self.config.stage_ess * n {
+            let robust = matches!(lik, Lik::Robust(_));
+            let resample_first = robust && self.n_eff() < self.config.stage_ess * n;
+            if resample_first {
                 self.resample_to(self.len, rng);
             }
+            // The weighing pass left the robust log-likelihoods of these
+            // very particles in scratch: the first robust stage reuses them
+            // (the same bits) unless resampling moved the particles.
+            let mut fresh = robust && !resample_first;
             let mut remaining = 1.0f32;
             while report.stages < self.config.max_stages && remaining > 0.0 {
-                self.log_likelihoods(&pass, map);
+                if !fresh {
+                    self.log_likelihoods(&pass, map);
+                }
+                fresh = false;
                 let beta = self.stage_beta(remaining);
                 self.apply(beta);
                 remaining = if beta >= remaining {
