@@ -40,7 +40,8 @@ pub use fixed::{Fixed, I16F16};
 /// The fixed-point formats' limits and integer kernels.
 pub mod fixed_point {
     pub use super::fixed::{
-        atan2_turns, sin_cos_q14, sin_cos_q14_fine, MAX_SIGMA_M, MAX_SIGMA_RAD, MAX_STEP_M, RANGE_M,
+        atan2_f32, atan2_turns, sin_cos_q14, sin_cos_q14_fine, MAX_SIGMA_M, MAX_SIGMA_RAD,
+        MAX_STEP_M, RANGE_M,
     };
 }
 
@@ -108,6 +109,11 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     fn angle_f32(a: Self::Angle) -> f32;
     /// A log-weight in nats.
     fn logw_f32(w: Self::LogW) -> f32;
+    /// `atan2(y, x)`, radians: the refinement's bearings, a few hundred a
+    /// step (for `Float` [`math::atan2`](crate::math::atan2) itself; for
+    /// `Fixed` an integer CORDIC within 1 µrad of it, where a soft-float
+    /// `atan2` costs the M0 ~2 300 instructions).
+    fn atan2(y: f32, x: f32) -> f32;
 
     /// One block's lanes as `f32` slices (for `Float` the lanes themselves).
     #[allow(clippy::type_complexity)]
@@ -282,6 +288,10 @@ impl Arith for Float {
     #[inline(always)]
     fn logw_f32(w: f32) -> f32 {
         w
+    }
+    #[inline(always)]
+    fn atan2(y: f32, x: f32) -> f32 {
+        crate::math::atan2(y, x)
     }
 
     #[inline(always)]

@@ -269,8 +269,8 @@ fn nees(a: &Sym, v: [f32; 3]) -> f32 {
 }
 
 /// The bearing of `(lx, ly)` from `x`, relative to its heading (unwrapped).
-fn bearing_from(x: Pose, lx: f32, ly: f32) -> f32 {
-    math::atan2(ly - x.y, lx - x.x) - x.theta
+fn bearing_from<A: Arith>(x: Pose, lx: f32, ly: f32) -> f32 {
+    A::atan2(ly - x.y, lx - x.x) - x.theta
 }
 
 /// The refinement's matched detections: landmark position, bearing, the
@@ -289,11 +289,11 @@ type Groups = heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }>;
 
 /// How many of the known-id detections `assoc` fall inside the squared
 /// innovation `gate` at `p`, and the sum of their squared innovations.
-fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
+fn known_inside<A: Arith>(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
     let (mut inside, mut sum) = (0usize, 0.0f32);
     for a in assoc {
         if let Target::Known { x, y } = a.target {
-            let e = wrap(a.bearing - bearing_from(p, x, y));
+            let e = wrap(a.bearing - bearing_from::<A>(p, x, y));
             let e2 = e * e;
             if e2 <= gate {
                 inside += 1;
@@ -309,14 +309,21 @@ fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
 /// information `info`, `h·e·wv` to the gradient `g` (`h` the bearing's
 /// Jacobian, `e` its wrapped innovation). A landmark at `x` or a NaN
 /// distance adds nothing.
-fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32, wv: f32) {
+fn add_bearing<A: Arith>(
+    info: &mut Sym,
+    g: &mut [f32; 3],
+    x: Pose,
+    l: (f32, f32),
+    z: f32,
+    wv: f32,
+) {
     let (dx, dy) = (l.0 - x.x, l.1 - x.y);
     let r2 = dx * dx + dy * dy;
     if r2.is_nan() || r2 <= 0.0 {
         return;
     }
     let h = [dy / r2, -dx / r2, -1.0];
-    let e = wrap(z - bearing_from(x, l.0, l.1));
+    let e = wrap(z - bearing_from::<A>(x, l.0, l.1));
     for (v, hh) in info.iter_mut().zip(&outer(h)) {
         *v += *hh * wv;
     }
@@ -602,7 +609,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return false;
         }
         let (_, gate) = self.bearing_gate();
-        2 * known_inside(track, assoc, gate).0 < assoc.len()
+        2 * known_inside::<A>(track, assoc, gate).0 < assoc.len()
             && self.fit(cloud, assoc, map) > self.fit(track, assoc, map) + TRACK_WINS_NATS
     }
 
@@ -617,7 +624,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let floor = self.config.outlier_floor();
         let class_floor = kernel::max(floor, -0.5 * GATE_SIGMAS_SQ);
         let ll = |z: f32, x: f32, y: f32| {
-            let e = wrap(z - bearing_from(p, x, y));
+            let e = wrap(z - bearing_from::<A>(p, x, y));
             -inv2var * e * e
         };
         let mut sum = 0.0f32;
@@ -661,7 +668,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // Worth a search when a detection is beyond the gate at the mean
         // or the squared innovations sum to more than their expectation
         // (one bearing variance each).
-        let (inside, sum) = known_inside(m, assoc, gate);
+        let (inside, sum) = known_inside::<A>(m, assoc, gate);
         let beyond = inside < assoc.len();
         let poor = sum > assoc.len() as f32 * var;
         if !(beyond || poor) {
@@ -681,7 +688,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 let Target::Known { x: lx, y: ly } = a.target else {
                     continue;
                 };
-                add_bearing(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
+                add_bearing::<A>(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
             }
             let step = mul_vec(&inverse(&info)?, g);
             x = Pose {
@@ -707,7 +714,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // mean: a cloud a kidnapping left behind fits nothing nearby, and
         // moving it to the least bad pose would only hold off the lost
         // test.
-        if 4 * known_inside(polished.pose, assoc, gate).0 < 3 * assoc.len() {
+        if 4 * known_inside::<A>(polished.pose, assoc, gate).0 < 3 * assoc.len() {
             return None;
         }
         let wins = LOCAL_WINS_NATS;
@@ -804,7 +811,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let half = self.config.fov_half_rad;
             let mut in_view = 0usize;
             for (b, l) in from.iter_mut().zip(map.iter()) {
-                *b = bearing_from(at, l.x, l.y);
+                *b = bearing_from::<A>(at, l.x, l.y);
                 if wrap(*b).abs() <= half {
                     in_view += 1;
                 }
@@ -853,7 +860,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         for (a, n) in assoc.iter().zip(&near) {
             match a.target {
                 Target::Known { x, y } => {
-                    let e = wrap(a.bearing - bearing_from(at, x, y));
+                    let e = wrap(a.bearing - bearing_from::<A>(at, x, y));
                     if e * e <= gate {
                         let g1 = kernel::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
@@ -948,7 +955,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             }
             let mut g = mul_vec(&info0, diff(m, x));
             for &(lx, ly, z, w, _) in &targets {
-                add_bearing(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                add_bearing::<A>(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
             }
             cov = inverse(&info)?;
             let step = mul_vec(&cov, g);
@@ -960,7 +967,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         Some(Estimate {
             pose: x,
-            cov: observed_cov(&info0, &targets, &groups, x, var).unwrap_or(cov),
+            cov: observed_cov::<A>(&info0, &targets, &groups, x, var).unwrap_or(cov),
             n_eff: prior.n_eff,
         })
     }
@@ -986,7 +993,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 /// detection counts as no information rather than negative. So the
 /// covariance is never tighter than the Gauss–Newton one. `None` if the
 /// information is not positive definite.
-fn observed_cov(
+fn observed_cov<A: Arith>(
     info0: &Sym,
     targets: &[Target5],
     groups: &[(u8, f32)],
@@ -1012,7 +1019,7 @@ fn observed_cov(
                 continue;
             }
             hs[k] = [dy / r2, -dx / r2, -1.0];
-            let e = wrap(z - (math::atan2(dy, dx) - x.theta));
+            let e = wrap(z - (A::atan2(dy, dx) - x.theta));
             es[k] = e;
             gs[k] = odds * kernel::exp_neg(-e * e * (0.5 * inv_var));
         }
@@ -1062,6 +1069,7 @@ fn observed_cov(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::filter::Float;
 
     #[test]
     #[allow(clippy::needless_range_loop)]
@@ -1190,7 +1198,7 @@ mod tests {
         let one = [(1u8, 0.0065f32)];
         // On its landmark it is almost surely right: nearly the full
         // information.
-        let exact = observed_cov(&info0, &at(0.0), &one, x, var).unwrap();
+        let exact = observed_cov::<Float>(&info0, &at(0.0), &one, x, var).unwrap();
         let h = [0.0, -0.1, -1.0];
         let mut full = info0;
         for (v, hh) in full.iter_mut().zip(&outer(h)) {
@@ -1210,15 +1218,15 @@ mod tests {
             let v = mul_vec(p, h);
             (h[0] * v[0] + h[1] * v[1]) + h[2] * v[2]
         };
-        let two = observed_cov(&info0, &at(0.07), &one, x, var).unwrap();
+        let two = observed_cov::<Float>(&info0, &at(0.07), &one, x, var).unwrap();
         assert!(along(&two) > 1.1 * along(&full), "{two:?} {full:?}");
-        let three = observed_cov(&info0, &at(0.105), &one, x, var).unwrap();
+        let three = observed_cov::<Float>(&info0, &at(0.105), &one, x, var).unwrap();
         assert!((along(&three) - along(&prior)).abs() < 1e-5, "{three:?}");
         // Two candidates for one detection at 1σ, equally good: less
         // certain than the Gauss–Newton information with their weights
         // says (which counts the association as known).
         let pair = [(10.0, 0.0, 0.035, 0.5, 1.0), (20.0, 0.0, 0.035, 0.5, 1.0)];
-        let both = observed_cov(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
+        let both = observed_cov::<Float>(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
         let g = kernel::exp_neg(-0.5);
         let w = g / (2.0 * g + 1e-3);
         let mut gn = info0;

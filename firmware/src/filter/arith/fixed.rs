@@ -4,7 +4,7 @@
 //!
 //! | lane | format | range | resolution |
 //! |---|---|---|---|
-//! | x, y | [`I16F16`] (`fixed` crate) | ±[`RANGE_M`] = ±2 048 m accepted (the format holds ±32 768 m; a difference of two positions then stays under 2²⁸ bits, which the CORDIC needs) | 2⁻¹⁶ m = 15.3 µm |
+//! | x, y | [`I16F16`] (`fixed` crate) | ±[`RANGE_M`] = ±2 048 m accepted (the format holds ±32 768 m; a difference of two positions then stays under 2²⁸ bits, which the innovation kernel needs) | 2⁻¹⁶ m = 15.3 µm |
 //! | heading | `u32` binary angle: a full turn is 2³² | wraps by itself | 2π / 2³² = 1.46 nrad |
 //!
 //! The kernels:
@@ -13,19 +13,21 @@
 //!   Q16 metres and binary-angle turns, `sin`/`cos` from a 4096-entry Q14
 //!   table ([`sin_cos_q14`]); positions add with saturation, headings with
 //!   wrap-around (free).
-//! - **the weighing pass** (known-id detections): the bearing to each
-//!   landmark by a 13-step integer CORDIC ([`atan2_turns`], no `atan2`, no
-//!   division), the innovation `e = (θ + z) − bearing` as one wrapping
-//!   subtraction of binary angles, and the penalty `min(e² / 2σ², −floor)`
-//!   in Q12 nats by one multiply with the pass's constants
-//!   ([`FixedPass`]). Float's innovation is `sin² e` (`2 − sin² e` behind);
-//!   this one is `e²` itself (the two agree to `e⁴/3`, below the floor);
-//!   without a floor (progressive-correction stages, where large
-//!   innovations are scored, not floored) it is float's own `sin² e` /
-//!   `2 − sin² e`, from the sine table interpolated
-//!   ([`sin_cos_q14_fine`]). Class-only detections and the camera terms run the
+//! - **the weighing pass** (known-id detections): float's own generalised
+//!   innovation (`sin² e` ahead, `2 − sin² e` behind:
+//!   [`innovation_sq`](super::super::measurement::innovation_sq)) without
+//!   `atan2` or a division ([`innovation_sq16`]): the measured direction's
+//!   unit vector (the heading's from the sine table, interpolated, once a
+//!   particle; rotated by each bearing's), the cross and dot products with
+//!   the direction to the landmark, and `sin e = cross / |d|` by a table of
+//!   `1 / |d|`; then the penalty `min(inv2var · g, cap)` in Q12 nats by one
+//!   multiply with the pass's constants ([`FixedPass`]; the cap is the
+//!   floor, or without one, in a progressive-correction stage, float's
+//!   `2 · inv2var`). Class-only detections and the camera terms run the
 //!   float code on the lanes' `f32` views.
-//!
+//! - **the refinement's bearings** ([`Arith::atan2`]): an integer CORDIC on
+//!   the `f32`s' mantissas ([`atan2_f32`], within 1 µrad), not the
+//!   soft-float `atan2`.
 //! - **the weights** (`weights`): log-weights in Q12 nats (`i32`), the
 //!   moments of the updated weights in integers (an integer `exp`, `i32`
 //!   sums with per-block shifts), the effective sample size, applying an
@@ -78,6 +80,9 @@ const MAX_PENALTY: f32 = (1u64 << 31) as f32 / (1u32 << LL_FRAC) as f32 / MAX_DE
 /// CORDIC steps ([`atan2_turns`]): the last rotates by atan(2⁻¹²),
 /// 0.24 mrad, about the bearing's worst error.
 const CORDIC_STEPS: usize = 13;
+/// CORDIC steps of the once-a-step bearings ([`atan2_f32`]): the last
+/// rotates by atan(2⁻²¹), 0.48 µrad, about `f32`'s resolution at π.
+const FINE_STEPS: usize = 22;
 
 /// Fixed-point lanes: [`I16F16`] positions, binary-angle headings (module
 /// docs).
@@ -107,7 +112,9 @@ impl Default for FixedViews {
 /// landmark (I16F16 bits).
 #[derive(Clone, Copy, Debug, Default)]
 struct KnownFixed {
-    z: u32,
+    /// `(sin z, cos z)` of the bearing, Q14.
+    sz: i32,
+    cz: i32,
     lx: i32,
     ly: i32,
 }
@@ -119,20 +126,17 @@ pub struct FixedPass {
     /// float code runs on the views).
     integer: bool,
     dets: heapless::Vec<KnownFixed, MAX_DETECTIONS>,
-    /// `e16² ≥ lim` (e16: the innovation in 2⁻¹⁶ turns) scores `cap`.
+    /// `sq ≥ lim` scores `cap`; `sq` is float's generalised squared
+    /// innovation `g` ([`innovation_sq`](super::super::measurement::innovation_sq):
+    /// `sin² e` ahead, `2 − sin² e` behind) in units of `(2π / 2¹⁶)²`
+    /// ([`innovation_sq16`]).
     lim: u32,
-    /// Q12 nats of the cap.
+    /// Q12 nats of the cap (the floor; without one, float's `2 · inv2var`).
     cap: i32,
-    /// The penalty is `((e16² >> s1) · k) >> s2`.
+    /// The penalty is `((sq >> s1) · k) >> s2`.
     k: u32,
     s1: u32,
     s2: u32,
-    /// Without a floor (a progressive-correction stage): the penalty is
-    /// float's generalised innovation `inv2var · g(e)` (`g = sin² e` ahead,
-    /// `2 − sin² e` behind: [`innovation_sq`](super::super::measurement::innovation_sq)),
-    /// `(g_Q28 · kn) >> 32`, `kn = inv2var · 2¹⁶`; `None` with a floor
-    /// (`e²`, capped, as above: the two agree to `e⁴/3` below the floor).
-    kn: Option<u64>,
 }
 
 impl FixedPass {
@@ -142,9 +146,10 @@ impl FixedPass {
         for &(cz, sz, target) in &pass.dets {
             match target {
                 Target::Known { x, y } => {
-                    let z = turns(math::atan2(sz, cz));
+                    let (sz, cz) = sin_cos_q14_fine(atan2_fine_turns(sz, cz));
                     let d = KnownFixed {
-                        z,
+                        sz,
+                        cz,
                         lx: pos_bits(x),
                         ly: pos_bits(y),
                     };
@@ -200,21 +205,16 @@ impl FixedPass {
             k: kf.min(65_535.0) as u32,
             s1,
             s2,
-            kn: (floor == f32::NEG_INFINITY).then_some((inv2var * 65_536.0) as u64),
         }
     }
 
-    /// The penalty of innovation `e` (binary angle), Q12 nats: exact to a
-    /// unit below `e16² < 2¹⁶`; above, `e16² >> s1` in 32 bits while that
-    /// keeps 8 bits (relative error ≤ 2⁻⁸; with a floor, as in the full
-    /// update, `s1` is about 5), else in 64 (a stage without a floor).
+    /// The penalty of the squared innovation `sq` ([`innovation_sq16`]),
+    /// Q12 nats: exact to a unit below `sq < 2¹⁶`; above, `sq >> s1` in 32
+    /// bits while that keeps 8 bits (relative error ≤ 2⁻⁸; with a floor, as
+    /// in the full update, `s1` is about 5), else in 64 (a stage without a
+    /// floor, whose cap is at `2 − sin² e = 2`).
     #[inline(always)]
-    fn penalty(&self, e: u32) -> i32 {
-        if let Some(kn) = self.kn {
-            return self.stage_penalty(e, kn);
-        }
-        let e16 = (e as i32) >> 16;
-        let sq = (e16 * e16) as u32;
+    fn penalty(&self, sq: u32) -> i32 {
         let shift = self.s1 + self.s2;
         if sq >= self.lim {
             self.cap
@@ -225,19 +225,6 @@ impl FixedPass {
         } else {
             ((u64::from(sq) * u64::from(self.k)) >> shift) as i32
         }
-    }
-
-    /// A stage's penalty (no floor): `inv2var · g(e)` in Q12 nats, `g` as
-    /// float's (`sin² e` ahead, `2 − sin² e` behind), `sin` interpolated
-    /// in the table; capped at `cap` (float's `2 · inv2var`, or what the
-    /// sums can hold).
-    #[inline(never)]
-    fn stage_penalty(&self, e: u32, kn: u64) -> i32 {
-        let (s, c) = sin_cos_q14_fine(e);
-        let s2 = (s * s) as u32;
-        let g = if c > 0 { s2 } else { (2u32 << 28) - s2 };
-        let p = (u64::from(g) * kn) >> 32;
-        (p.min(self.cap as u64)) as i32
     }
 }
 
@@ -270,6 +257,9 @@ impl Arith for Fixed {
     }
     fn angle(v: f32) -> u32 {
         turns(v)
+    }
+    fn atan2(y: f32, x: f32) -> f32 {
+        atan2_f32(y, x)
     }
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
@@ -362,14 +352,16 @@ impl Arith for Fixed {
         }
         for k in 0..len {
             let (x, y, th) = (xs[k].to_bits(), ys[k].to_bits(), ts[k]);
+            // The heading's unit vector once, each measured direction
+            // (heading plus bearing) from it by one rotation.
+            let (st, ct) = sin_cos_q14_fine(th);
             let mut acc = 0i32;
             for d in &prep.dets {
-                // |lx − x| < 2²⁸ (both within ±2¹¹ m): room for the
-                // CORDIC's growth (≤ 1.65 · √2).
+                let u = ((ct * d.cz - st * d.sz) >> 14, (st * d.cz + ct * d.sz) >> 14);
+                // |lx − x| < 2²⁸ (both within ±2¹¹ m).
                 let dx = d.lx.wrapping_sub(x);
                 let dy = d.ly.wrapping_sub(y);
-                let e = th.wrapping_add(d.z).wrapping_sub(atan2_turns(dy, dx));
-                acc -= prep.penalty(e);
+                acc -= prep.penalty(innovation_sq16(u, dx, dy));
             }
             out[k] = acc as u32;
         }
@@ -542,13 +534,124 @@ pub fn sin_cos_q14_fine(a: u32) -> (i32, i32) {
     (lerp(i), lerp(i + (1 << (SIN_BITS - 2))))
 }
 
-/// `atan(2⁻ᵏ)` in binary-angle turns, computed at compile time.
-static ATAN_TURNS: [u32; CORDIC_STEPS] = atan_table();
+/// `(2¹⁶ / 2π)²`: [`innovation_sq16`]'s unit of `sin² e` is `(2π / 2¹⁶)²`.
+const SQ16_PER_UNIT: f64 =
+    (65_536.0 / core::f64::consts::TAU) * (65_536.0 / core::f64::consts::TAU);
+/// Twice it (`2 − sin² e` behind the measured direction).
+const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 
-const fn atan_table() -> [u32; CORDIC_STEPS] {
-    let mut t = [0u32; CORDIC_STEPS];
+/// Float's generalised squared innovation
+/// ([`innovation_sq`](super::super::measurement::innovation_sq): `sin² e`
+/// while the landmark is ahead of the measured direction, `2 − sin² e`
+/// behind) between the measured direction's unit vector `u = (cos, sin)`
+/// (Q14: the kernel rotates the heading's, from the sine table
+/// interpolated, by the bearing's) and `(dx, dy)` to the landmark (I16F16
+/// bits, under 2²⁸), in units of `(2π / 2¹⁶)²` (so `e16²` for a small
+/// innovation of `e16` 2⁻¹⁶ turns): no `atan2` and no division.
+/// `(dx, dy)` shifted so the larger is in `[2¹⁵, 2¹⁶)` ([`top_bit`]); the
+/// cross and dot products with `u` (Q14, to
+/// under 2^14.5 after a shift by 16: `|d|` in `[2¹³, 2^14.5)`); and
+/// `sin e = cross / |d|` by one multiply with `1 / |d|` from a table over
+/// `|d|² >> 19` ([`RSQRT`], 1 025 entries). Error: `sin e` within 1.5
+/// units of 2⁻¹⁶ turns (0.14 mrad) plus 0.2 % of itself (the table's
+/// step; measured 0.13 %), `2 − sin² e` within 0.2 %; a landmark on the
+/// particle scores as behind (the cap). (The 13-step CORDIC this replaces
+/// was within 0.24 mrad of `e` and cost the M0 ~225 instructions a
+/// detection.)
+#[inline(always)]
+pub fn innovation_sq16((c, s): (i32, i32), dx: i32, dy: i32) -> u32 {
+    let bits = top_bit(dx.unsigned_abs() | dy.unsigned_abs()) as i32;
+    let (dx, dy) = if bits > 16 {
+        (dx >> (bits - 16), dy >> (bits - 16))
+    } else {
+        let up = (16 - bits).min(31) as u32;
+        (dx << up, dy << up)
+    };
+    // Each product under 2³⁰, so neither sum overflows.
+    let fine = c * dy - s * dx;
+    let cross = fine >> 16;
+    let dot = (c * dx + s * dy) >> 16;
+    let d2 = (cross * cross + dot * dot) as u32;
+    let r = i32::from(RSQRT[(d2 >> RSQRT_SHIFT).min(RSQRT_LAST) as usize]);
+    // sin e in 2⁻¹⁶ turns, rounded: cross to 2^16.5 (two bits more than in
+    // `d2`), times r < 2^13.4.
+    let e16 = ((fine >> 14) * r + (1 << 14)) >> 15;
+    let sq = (e16 * e16) as u32;
+    if dot > 0 {
+        sq
+    } else {
+        SQ16_TWO.saturating_sub(sq)
+    }
+}
+
+/// The number of bits of `m` (0 for 0): `32 − leading_zeros`, which the
+/// M0 has no instruction for (its library routine costs ~30 instructions;
+/// this ~12).
+#[inline(always)]
+fn top_bit(m: u32) -> u32 {
+    let (mut t, mut b) = (m, 0);
+    if t >> 16 != 0 {
+        t >>= 16;
+        b += 16;
+    }
+    if t >> 8 != 0 {
+        t >>= 8;
+        b += 8;
+    }
+    b + u32::from(BITS[t as usize])
+}
+
+/// `BITS[i]`: the number of bits of `i`.
+static BITS: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut i = 1;
+    while i < 256 {
+        t[i] = t[i / 2] + 1;
+        i += 1;
+    }
+    t
+};
+
+/// [`RSQRT`] is indexed by `|d|² >> RSQRT_SHIFT`.
+const RSQRT_SHIFT: u32 = 19;
+/// Its last index (`|d|² < 2²⁹`).
+const RSQRT_LAST: u32 = 1 << 10;
+
+/// `(2¹⁶ / 2π) · 2¹³ / |d|` at the middle of each step of `|d|²`
+/// ([`innovation_sq16`]), saturated to `u16`, computed at compile time.
+static RSQRT: [u16; RSQRT_LAST as usize + 1] = rsqrt_table();
+
+const fn rsqrt_table() -> [u16; RSQRT_LAST as usize + 1] {
+    let mut t = [0u16; RSQRT_LAST as usize + 1];
+    let mut i = 0;
+    while i < t.len() {
+        let d2 = (i as f64 + 0.5) * (1u32 << RSQRT_SHIFT) as f64;
+        // √ by Newton's iteration from above (compile time only).
+        let mut r = d2;
+        let mut n = 0;
+        while n < 60 {
+            r = 0.5 * (r + d2 / r);
+            n += 1;
+        }
+        let v = 65_536.0 / core::f64::consts::TAU * 8_192.0 / r;
+        t[i] = if v >= 65_535.0 {
+            u16::MAX
+        } else {
+            (v + 0.5) as u16
+        };
+        i += 1;
+    }
+    t
+}
+
+/// `atan(2⁻ᵏ)` in binary-angle turns, computed at compile time (as many as
+/// the finer of the two CORDICs takes).
+static ATAN_TURNS: [u32; FINE_STEPS] = atan_table();
+
+const fn atan_table() -> [u32; FINE_STEPS] {
+    let mut t = [0u32; FINE_STEPS];
     let mut k = 0;
-    while k < CORDIC_STEPS {
+    while k < FINE_STEPS {
         let x = 1.0 / (1u64 << k) as f64;
         let a = if k == 0 {
             core::f64::consts::FRAC_PI_4
@@ -575,6 +678,57 @@ const fn atan_table() -> [u32; CORDIC_STEPS] {
 /// `|dx|, |dy| < 2²⁹`). `(0, 0)` gives 0.
 #[inline(always)]
 pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
+    cordic::<CORDIC_STEPS>(dy, dx)
+}
+
+/// `atan2(y, x)` in radians (in `[-π, π)`) by a [`FINE_STEPS`]-step CORDIC
+/// on the two `f32`s' mantissas, aligned to the larger exponent (27 bits:
+/// atan2 does not see a common scale): within 1 µrad of `atan2`, where a
+/// soft-float `atan2` costs the M0 about 2 300 instructions and this
+/// about 300. Infinities and NaN go to [`math::atan2`]; `(±0, ±0)` gives 0.
+pub fn atan2_f32(y: f32, x: f32) -> f32 {
+    Fixed::angle_f32(atan2_fine_turns(y, x))
+}
+
+/// [`atan2_f32`] as a binary angle.
+fn atan2_fine_turns(y: f32, x: f32) -> u32 {
+    // Biased exponent (subnormals as 1) and the mantissa with its bit.
+    let split = |v: f32| {
+        let b = v.to_bits();
+        let e = (b >> 23) & 0xFF;
+        let m = b & 0x7F_FFFF;
+        if e == 0 {
+            (1, m)
+        } else {
+            (e, m | 0x80_0000)
+        }
+    };
+    let ((ex, mx), (ey, my)) = (split(x), split(y));
+    if ex == 0xFF || ey == 0xFF {
+        return turns(math::atan2(y, x));
+    }
+    if mx == 0 && my == 0 {
+        return 0;
+    }
+    let e = ex.max(ey);
+    // < 2²⁴, shifted to < 2²⁷ (the CORDIC's growth fits under 2²⁹).
+    let align = |m: u32, ev: u32, neg: bool| {
+        let d = e - ev;
+        let v = if d >= 32 { 0 } else { ((m << 3) >> d) as i32 };
+        if neg {
+            -v
+        } else {
+            v
+        }
+    };
+    let ix = align(mx, ex, x.is_sign_negative());
+    let iy = align(my, ey, y.is_sign_negative());
+    cordic::<FINE_STEPS>(iy, ix)
+}
+
+/// [`atan2_turns`] with `STEPS` rotations (at most [`FINE_STEPS`]).
+#[inline(always)]
+fn cordic<const STEPS: usize>(dy: i32, dx: i32) -> u32 {
     let (mut x, mut y, mut a) = if dx >= 0 {
         (dx, dy, 0u32)
     } else if dy >= 0 {
@@ -583,7 +737,7 @@ pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
         (-dy, dx, QUARTER.wrapping_neg())
     };
     let mut k = 0;
-    while k < CORDIC_STEPS {
+    while k < STEPS {
         let (xs, ys) = (x >> k, y >> k);
         if y >= 0 {
             x += ys;
@@ -641,6 +795,34 @@ mod tests {
     }
 
     #[test]
+    fn the_fine_cordic_is_within_a_microradian_of_atan2() {
+        // Every direction, at scales from millimetres to kilometres and
+        // with one side thousands of times the other (the mantissas are
+        // aligned to the larger exponent).
+        let mut worst = 0.0f64;
+        for r in [1e-3f32, 0.37, 1.0, 12.5, 3000.0] {
+            for i in 0..20_000 {
+                let t = f64::from(i) * std::f64::consts::TAU / 20_000.0 - std::f64::consts::PI;
+                let (x, y) = (
+                    (f64::from(r) * t.cos()) as f32,
+                    (f64::from(r) * t.sin()) as f32,
+                );
+                let want = f64::from(y).atan2(f64::from(x));
+                let e = (f64::from(atan2_f32(y, x)) - want + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                worst = worst.max(e.abs());
+            }
+        }
+        assert!(worst < 1.0e-6, "worst {worst}");
+        assert_eq!(atan2_f32(0.0, 0.0), 0.0);
+        assert!(math::abs(wrap(atan2_f32(1e-30, -2.0) - PI)) < 1e-6);
+        assert!((atan2_f32(-5.0, 1e-38) + 0.5 * PI).abs() < 1e-6);
+        assert!((atan2_f32(f32::INFINITY, 1.0) - 0.5 * PI).abs() < 1e-6);
+        assert!(atan2_f32(f32::NAN, 1.0).is_nan() || atan2_f32(f32::NAN, 1.0) == 0.0);
+    }
+
+    #[test]
     fn conversions_round_trip_and_refuse_out_of_range() {
         assert_eq!(Fixed::pos_f32(Fixed::pos(1.5)), 1.5);
         assert_eq!(Fixed::pos_f32(Fixed::pos(-12.25)), -12.25);
@@ -655,20 +837,20 @@ mod tests {
 
     #[test]
     fn penalty_is_the_floored_squared_innovation() {
-        // σ = 2°, floor −6: the penalty e²/2σ² capped at 6 nats.
+        // σ = 2°, floor −6: float's generalised innovation over 2σ², capped
+        // at 6 nats; without a floor, capped at 2 / 2σ² (e = π).
         let sigma = 2.0f32.to_radians();
         let inv2var = 0.5 / (sigma * sigma);
+        let g = |e: f32| {
+            let s2 = e.sin() * e.sin();
+            if e.cos() > 0.0 {
+                s2
+            } else {
+                2.0 - s2
+            }
+        };
         for (floor, cap) in [(-6.0f32, 6.0f32), (f32::NEG_INFINITY, 2.0 * inv2var)] {
             let p = FixedPass::from_consts(inv2var, floor);
-            // Without a floor, float's generalised innovation.
-            let g = |e: f32| {
-                let s2 = e.sin() * e.sin();
-                if e.cos() > 0.0 {
-                    s2
-                } else {
-                    2.0 - s2
-                }
-            };
             for e in [
                 0.0f32,
                 0.1 * sigma,
@@ -678,17 +860,58 @@ mod tests {
                 1.0,
                 3.0,
             ] {
-                let got = p.penalty(turns(e)) as f32 / 4096.0;
-                let want = if floor > f32::NEG_INFINITY {
-                    (inv2var * e * e).min(cap)
-                } else {
-                    inv2var * g(e)
-                };
+                // A landmark 10 m east, measured `e` to its left.
+                let (se, ce) = sin_cos_q14_fine(turns(e));
+                let sq = innovation_sq16((ce, se), 10 << 16, 0);
+                let got = p.penalty(sq) as f32 / 4096.0;
+                let want = (inv2var * g(e)).min(cap);
                 assert!(
-                    (got - want).abs() <= 0.004 * want + 0.001,
+                    (got - want).abs() <= 0.005 * want + 0.001,
                     "e {e}: {got} vs {want}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_integer_innovation_is_floats_to_two_parts_in_a_thousand() {
+        // Directions all round, landmarks from 3 cm to 2.8 km away, against
+        // f64's sin² e / 2 − sin² e, in the kernel's unit (measured: 1.3·10⁻³).
+        let mut worst = 0.0f64;
+        for r in [0.03f64, 0.7, 4.0, 33.0, 2_800.0] {
+            for i in 0..5_000 {
+                let b = f64::from(i) * 0.001_257 - 3.1;
+                let (dx, dy) = (
+                    (r * b.cos() * 65_536.0) as i32,
+                    (r * b.sin() * 65_536.0) as i32,
+                );
+                for e in [0.0f64, 1e-3, -0.02, 0.035, 0.1, -0.3, 1.5, 2.9] {
+                    let h = turns((b + e) as f32);
+                    let (he, be) = (
+                        f64::from(Fixed::angle_f32(h)),
+                        f64::from(dy).atan2(f64::from(dx)),
+                    );
+                    let ee = he - be;
+                    let s2 = ee.sin() * ee.sin();
+                    let want = if ee.cos() > 0.0 { s2 } else { 2.0 - s2 } * SQ16_PER_UNIT;
+                    let (sh, ch) = sin_cos_q14_fine(h);
+                    let got = f64::from(innovation_sq16((ch, sh), dx, dy));
+                    // Ahead, in e16 (2⁻¹⁶ turns, sin e): within 1.5 units
+                    // plus its relative error; behind, relative.
+                    let err = if ee.cos() > 0.0 {
+                        ((got.sqrt() - want.sqrt()).abs() - 1.5).max(0.0) / want.sqrt()
+                    } else {
+                        (got - want).abs() / want
+                    };
+                    worst = worst.max(err);
+                }
+            }
+        }
+        assert!(worst < 2e-3, "worst {worst}");
+        // A landmark on the particle: behind, the cap.
+        assert_eq!(innovation_sq16((16_384, 0), 0, 0), SQ16_TWO);
+        for m in [0u32, 1, 2, 3, 255, 256, 65_535, 65_536, 1 << 27, u32::MAX] {
+            assert_eq!(top_bit(m), 32 - m.leading_zeros(), "{m}");
         }
     }
 }
