@@ -40,8 +40,8 @@ pub use fixed::{Fixed, I16F16};
 /// The fixed-point formats' limits and integer kernels.
 pub mod fixed_point {
     pub use super::fixed::{
-        atan2_f32, atan2_turns, sin_cos_q14, sin_cos_q14_fine, MAX_SIGMA_M, MAX_SIGMA_RAD,
-        MAX_STEP_M, RANGE_M,
+        atan2_f32, atan2_turns, innovation_sq16, sin_cos_q14, sin_cos_q14_fine, MAX_SIGMA_M,
+        MAX_SIGMA_RAD, MAX_STEP_M, RANGE_M,
     };
 }
 
