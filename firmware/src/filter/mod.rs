@@ -79,6 +79,7 @@ mod config;
 mod lanes;
 mod measurement;
 mod moments;
+mod probe;
 mod prune;
 mod refine;
 mod resample;
@@ -198,6 +199,9 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     /// The offset to the better pose the refinement's local search found in
     /// the last update, and how many updates in a row found it there.
     search: Option<([f32; 3], u8)>,
+    /// The probe (`filter::probe`): a track from a wide prior, and the
+    /// detections it has absorbed.
+    probe: Option<(Estimate, u16)>,
 }
 
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
@@ -224,6 +228,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             w_lost: LOST_REFERENCE,
             spread: f32::INFINITY,
             search: None,
+            probe: None,
         }
     }
 
@@ -305,6 +310,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.w_lost = LOST_REFERENCE;
         self.spread = f32::INFINITY;
         self.search = None;
+        self.probe = None;
     }
 
     /// Spreads `n` equally weighted particles uniformly over the bounds, with
@@ -503,6 +509,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         report.particles = self.len as u32;
         self.refine(&assoc, map, &report);
+        self.follow_probe(&assoc, map);
         self.spread = self.cloud_estimate().position_sigma();
         Ok(report)
     }

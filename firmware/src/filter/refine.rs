@@ -188,7 +188,7 @@ pub const LOCAL_PRIOR: [f32; 6] = [1.0, 0.0, 0.0, 1.0, 0.0, 0.01];
 
 /// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
 /// `[xx, xy, xθ, yy, yθ, θθ]`.
-type Sym = [f32; 6];
+pub(super) type Sym = [f32; 6];
 
 fn full(a: &Sym) -> [[f32; 3]; 3] {
     [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]]
@@ -225,7 +225,7 @@ fn congruent(a: &[[f32; 3]; 3], s: &Sym) -> Sym {
 
 /// The inverse of a symmetric positive-definite matrix, by cofactors; none
 /// if it is not positive definite or not finite.
-fn inverse(a: &Sym) -> Option<Sym> {
+pub(super) fn inverse(a: &Sym) -> Option<Sym> {
     let [xx, xy, xt, yy, yt, tt] = *a;
     let c00 = yy * tt - yt * yt;
     let c01 = xt * yt - xy * tt;
@@ -258,7 +258,7 @@ fn mul_vec(a: &Sym, v: [f32; 3]) -> [f32; 3] {
 }
 
 /// `vᵀ A⁻¹ v`, infinite when `A` is not positive definite.
-fn nees(a: &Sym, v: [f32; 3]) -> f32 {
+pub(super) fn nees(a: &Sym, v: [f32; 3]) -> f32 {
     match inverse(a) {
         Some(i) => {
             let w = mul_vec(&i, v);
@@ -342,7 +342,7 @@ fn class_only(assoc: &[Assoc]) -> bool {
 }
 
 /// `x − m` with the heading wrapped.
-fn diff(x: Pose, m: Pose) -> [f32; 3] {
+pub(super) fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
 }
 
@@ -415,6 +415,41 @@ fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
     out
 }
 
+/// `t` carried through a measured motion: the midpoint step the particles
+/// take, its noise through the motion Jacobians.
+pub(super) fn predicted(t: &Estimate, motion: Motion, sd: f32, sr: f32) -> Estimate {
+    let (d, r) = (motion.distance_m, motion.heading_change_rad);
+    let a = t.pose.theta + 0.5 * r;
+    let (s, c) = kernel::sin_cos(a);
+    let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
+    let p = congruent(&f, &t.cov);
+    // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
+    let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
+    let (vd, vr) = (sd * sd, sr * sr);
+    let q = [
+        c * c * vd + bdx * bdx * vr,
+        c * s * vd + bdx * bdy * vr,
+        bdx * vr,
+        s * s * vd + bdy * bdy * vr,
+        bdy * vr,
+        vr,
+    ];
+    let mut cov = p;
+    for (v, q) in cov.iter_mut().zip(&q) {
+        *v += *q;
+    }
+    let pose = Pose {
+        x: t.pose.x + d * c,
+        y: t.pose.y + d * s,
+        theta: kernel::wrap(t.pose.theta + r),
+    };
+    Estimate {
+        pose,
+        cov,
+        n_eff: t.n_eff,
+    }
+}
+
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Whether the estimate is the refined one (the cloud is concentrated
     /// and the track agrees with it), rather than the cloud's moments.
@@ -431,40 +466,11 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
     }
 
-    /// Carries the track through a measured motion: the midpoint step the
-    /// particles take, its noise through the motion Jacobians.
+    /// Carries the track (and the probe, `filter::probe`) through a
+    /// measured motion.
     pub(super) fn predict_track(&mut self, motion: Motion, sd: f32, sr: f32) {
-        let Some(t) = self.track else { return };
-        let (d, r) = (motion.distance_m, motion.heading_change_rad);
-        let a = t.pose.theta + 0.5 * r;
-        let (s, c) = kernel::sin_cos(a);
-        let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
-        let p = congruent(&f, &t.cov);
-        // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
-        let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
-        let (vd, vr) = (sd * sd, sr * sr);
-        let q = [
-            c * c * vd + bdx * bdx * vr,
-            c * s * vd + bdx * bdy * vr,
-            bdx * vr,
-            s * s * vd + bdy * bdy * vr,
-            bdy * vr,
-            vr,
-        ];
-        let mut cov = p;
-        for (v, q) in cov.iter_mut().zip(&q) {
-            *v += *q;
-        }
-        let pose = Pose {
-            x: t.pose.x + d * c,
-            y: t.pose.y + d * s,
-            theta: kernel::wrap(t.pose.theta + r),
-        };
-        self.track = Some(Estimate {
-            pose,
-            cov,
-            n_eff: t.n_eff,
-        });
+        self.track = self.track.map(|t| predicted(&t, motion, sd, sr));
+        self.probe = self.probe.map(|(p, n)| (predicted(&p, motion, sd, sr), n));
     }
 
     /// Refines the estimate on the update's associated detections (see the
@@ -719,7 +725,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// found (`to`, with its one-update covariance): centred on its mean and
     /// widened, per axis, to [`LOCAL_SPREAD`] times its σ if narrower, so
     /// the particles, not the search's single update, settle the pose.
-    fn move_cloud(&mut self, cloud: &Estimate, to: &Estimate) {
+    pub(super) fn move_cloud(&mut self, cloud: &Estimate, to: &Estimate) {
         let scale = |have: f32, want: f32| {
             let (have, want) = (math::sqrt(have), LOCAL_SPREAD * math::sqrt(want));
             if have > 0.0 && want > have {
@@ -920,7 +926,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
     /// if fewer than half of the detections agree with the prior or the
     /// information is degenerate.
-    fn gauss_newton<const L: usize>(
+    pub(super) fn gauss_newton<const L: usize>(
         &self,
         prior: Estimate,
         assoc: &[Assoc],
