@@ -29,12 +29,14 @@ fn target(scenario: &str) -> f64 {
 }
 
 /// What the filter reaches today where it misses the target, less nothing:
-/// obs-one (one landmark a step) pools 1.61 on these seeds against the
-/// bound given the sensor's draws (1.25 over seeds 1001–1200): a few of its
-/// twelve runs sit a few decimetres off for hundreds of steps
-/// (docs/ACCURACY.md, issue 15 phase 3). The limit is today's number plus
-/// the margin, a regression floor; [`targets_of_issue_15`] holds the target
-/// and fails there. (confusion-10, 1.48 here before phase 3, pools 1.19
+/// obs-one (one landmark a step) pools 1.65 on these seeds against the
+/// bound given the sensor's draws (1.73 before `filter::probe`; 1.21 over
+/// seeds 1001–1200): two of its twelve runs (1002 at 4.1 times its bound,
+/// 1007 at 2.7) sit a few decimetres off for hundreds of steps
+/// (docs/ACCURACY.md, issue 15 phase 3). The limit is the floor plus the
+/// margin, a regression floor (the floor stays 1.61: today's 1.65 is inside
+/// its margin, and the comment's 1.61 had gone stale at 1.73 before);
+/// [`targets_of_issue_15`] holds the target and fails there. (confusion-10, 1.48 here before phase 3, pools 1.19
 /// and is held to the target.)
 fn floor(scenario: &str) -> Option<f64> {
     match scenario {
@@ -104,7 +106,7 @@ fn every_scenario_is_within_its_target_of_the_bound() {
 /// Issue 15's targets plus the margin, obs-one included: fails there
 /// today (`cargo test -p tests --test accuracy_bound -- --ignored`).
 #[test]
-#[ignore = "obs-one misses its target: 1.61 on these seeds, want 1.3 + margin"]
+#[ignore = "obs-one misses its target: 1.65 on these seeds, want 1.3 + margin"]
 fn targets_of_issue_15() {
     check(false);
 }
