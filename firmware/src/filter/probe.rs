@@ -23,7 +23,10 @@
 //! when its NEES exceeds [`DISAGREE_NEES`], the track's certainty is not
 //! what the detections support, and the cloud is moved onto the probe
 //! (widened as the local search widens it) and the track restarts from the
-//! cloud. Either way the probe then starts again from the track.
+//! cloud, and a new probe starts from it; otherwise the probe keeps what it
+//! has learnt and is judged again after as many detections more (a probe
+//! restarted at each judgement pooled obs-one 1.24 on seeds 1–200, 1.21
+//! kept).
 //!
 //! It runs only through updates with fewer than
 //! [`MIN_DETECTIONS_TO_DISAGREE`] detections, all with ids, and a view all
