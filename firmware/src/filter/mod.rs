@@ -198,6 +198,9 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     /// The offset to the better pose the refinement's local search found in
     /// the last update, and how many updates in a row found it there.
     search: Option<([f32; 3], u8)>,
+    /// The evidence the track's updates leave unabsorbed, and the widening
+    /// of its reported covariance it gives ([`refine::Drift`]).
+    drift: refine::Drift,
 }
 
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
@@ -224,6 +227,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             w_lost: LOST_REFERENCE,
             spread: f32::INFINITY,
             search: None,
+            drift: refine::Drift::NONE,
         }
     }
 

@@ -18,7 +18,8 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 
     /// The estimate the filter reports: while the cloud is concentrated the
     /// refined one ([`Self::is_refined`]: a Gauss–Newton step on the
-    /// detections, see the refinement module), else the cloud's moments
+    /// detections, see the refinement module, its covariance widened when
+    /// its innovations say it is off), else the cloud's moments
     /// ([`Self::cloud_estimate`]): the weighted mean pose (circular mean
     /// heading), covariance and effective sample size.
     ///
@@ -28,7 +29,10 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// it is computed afresh in one pass.
     pub fn estimate(&self) -> Estimate {
         match self.track {
-            Some(e) => e,
+            Some(e) => Estimate {
+                cov: self.drift.widened(&e.cov),
+                ..e
+            },
             None => self.cloud_estimate(),
         }
     }

@@ -63,6 +63,15 @@
 //! samples can be far tighter than its error, and the track would
 //! otherwise inherit that.
 //!
+//! The covariance reported is the track's, widened by the offset its
+//! innovations keep pointing to over a window of updates when they fail a
+//! χ² test (see [`Drift`]): a track started from such a cloud can still sit
+//! half a metre off at a σ of centimetres, and the test finds it where a
+//! single step cannot. The track's own covariance, which weighs each update
+//! against its prior, is not widened (a less smoothed estimate), so the
+//! estimate is the same and only what it claims changes; a restart from
+//! the cloud starts from the widened one.
+//!
 //! A concentrated cloud can also be sure of a pose a metre off (after a
 //! kidnapping, the cloud that re-converged from the injected particles),
 //! and the track, started from it, with it. So with known ids each update
@@ -118,6 +127,11 @@
 //! let est = pf.estimate();
 //! assert!(est.pose.x.abs() < 0.05 && est.pose.y.abs() < 0.05);
 //! ```
+
+mod drift;
+
+pub(super) use drift::Drift;
+use drift::Pull;
 
 use super::measurement::{Assoc, Target};
 use super::{Arith, Estimate, ParticleFilter, UpdateReport};
@@ -307,13 +321,13 @@ fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
 /// Adds one bearing `z` to landmark `l`, weighed `wv` (its weight over the
 /// bearing variance), to a Gauss–Newton step at `x`: `hhᵀ·wv` to the
 /// information `info`, `h·e·wv` to the gradient `g` (`h` the bearing's
-/// Jacobian, `e` its wrapped innovation). A landmark at `x` or a NaN
-/// distance adds nothing.
-fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32, wv: f32) {
+/// Jacobian, `e` its wrapped innovation); returns `e²·wv`. A landmark at
+/// `x` or a NaN distance adds nothing.
+fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32, wv: f32) -> f32 {
     let (dx, dy) = (l.0 - x.x, l.1 - x.y);
     let r2 = dx * dx + dy * dy;
     if r2.is_nan() || r2 <= 0.0 {
-        return;
+        return 0.0;
     }
     let h = [dy / r2, -dx / r2, -1.0];
     let e = wrap(z - bearing_from(x, l.0, l.1));
@@ -323,6 +337,7 @@ fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32,
     for (gi, hi) in g.iter_mut().zip(&h) {
         *gi += *hi * e * wv;
     }
+    e * e * wv
 }
 
 /// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
@@ -519,6 +534,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let Some(prior) = self.track else {
             // Start from the cloud, which holds this step's detections.
             self.track = Some(cloud);
+            self.drift = Drift::NONE;
             return;
         };
         let both = {
@@ -532,10 +548,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let apart = nees(&both, d);
         if apart.is_nan() || apart >= DISAGREE_NEES {
             if !self.track_fits_better(prior.pose, cloud.pose, assoc, map) {
-                self.track = Some(Estimate {
-                    cov: disagreement_cov(&cloud.cov, &prior.cov, d),
-                    ..cloud
-                });
+                self.restart_track(&cloud, &prior, d);
                 return;
             }
             // The cloud is stuck on a worse fit than the track (a tight
@@ -544,17 +557,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         } else if self.step_refuses_track(prior.pose, cloud.pose, assoc, map) {
             // The track's gate shuts out the detections that would correct
             // it, and no update would ever move it: it gives way.
-            self.track = Some(Estimate {
-                cov: disagreement_cov(&cloud.cov, &prior.cov, d),
-                ..cloud
-            });
+            self.restart_track(&cloud, &prior, d);
             return;
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
-            Some(t) if t.pose.is_finite() => Some(Estimate {
-                n_eff: cloud.n_eff,
-                ..t
-            }),
+            Some((t, pull)) if t.pose.is_finite() => {
+                self.drift.add(&pull, &prior.cov);
+                Some(Estimate {
+                    n_eff: cloud.n_eff,
+                    ..t
+                })
+            }
             // The step's detections disagree with the track: they do not
             // update it, and the track keeps its prediction.
             _ => Some(Estimate {
@@ -562,6 +575,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 ..prior
             }),
         };
+    }
+
+    /// Restarts the track at the cloud's mean, with the covariance of either
+    /// being right about it (`prior` as reported, see [`Drift`]; `d` is
+    /// track − cloud), and no evidence yet against it.
+    fn restart_track(&mut self, cloud: &Estimate, prior: &Estimate, d: [f32; 3]) {
+        self.track = Some(Estimate {
+            cov: disagreement_cov(&cloud.cov, &self.drift.widened(&prior.cov), d),
+            ..*cloud
+        });
+        self.drift = Drift::NONE;
     }
 
     /// Whether this update's detections (at least
@@ -693,7 +717,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 break;
             }
         }
-        let polished = self.gauss_newton(
+        let (polished, _) = self.gauss_newton(
             Estimate {
                 pose: x,
                 cov: wide,
@@ -917,15 +941,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         (var, gate)
     }
 
-    /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
-    /// if fewer than half of the detections agree with the prior or the
-    /// information is degenerate.
+    /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`, with
+    /// the matches' pull at the prior mean (see [`Drift`]); none if fewer
+    /// than half of the detections agree with the prior or the information
+    /// is degenerate.
     fn gauss_newton<const L: usize>(
         &self,
         prior: Estimate,
         assoc: &[Assoc],
         map: &Map<L>,
-    ) -> Option<Estimate> {
+    ) -> Option<(Estimate, Pull)> {
         let (var, gate) = self.bearing_gate();
         let m = prior.pose;
         let mut targets: Targets = heapless::Vec::new();
@@ -941,28 +966,47 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let inv_var = 1.0 / var;
         let mut x = m;
         let mut cov = prior.cov;
+        let mut pull = None;
         for _ in 0..ITERATIONS {
             let mut info = info0;
             if rematch && x != m {
                 self.match_targets(x, assoc, map, gate, &mut targets, &mut groups);
             }
             let mut g = mul_vec(&info0, diff(m, x));
+            let (mut sq, mut weight) = (0.0f32, 0.0f32);
             for &(lx, ly, z, w, _) in &targets {
-                add_bearing(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                sq += add_bearing(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                weight += w;
             }
             cov = inverse(&info)?;
             let step = mul_vec(&cov, g);
+            // At the prior mean the prior adds nothing to the gradient,
+            // `g = Hᵀ R⁻¹ ν`, and `cov` is `(P⁻¹ + Hᵀ R⁻¹ H)⁻¹`: by
+            // Woodbury, `νᵀ (H P Hᵀ + R)⁻¹ ν = νᵀ R⁻¹ ν − gᵀ cov g`.
+            pull.get_or_insert_with(|| {
+                let mut gain = info;
+                for (v, p) in gain.iter_mut().zip(&info0) {
+                    *v -= *p;
+                }
+                Pull {
+                    gradient: g,
+                    info: gain,
+                    nis: sq - ((g[0] * step[0] + g[1] * step[1]) + g[2] * step[2]),
+                    matches: weight,
+                }
+            });
             x = Pose {
                 x: x.x + step[0],
                 y: x.y + step[1],
                 theta: kernel::wrap(x.theta + step[2]),
             };
         }
-        Some(Estimate {
+        let estimate = Estimate {
             pose: x,
             cov: observed_cov(&info0, &targets, &groups, x, var).unwrap_or(cov),
             n_eff: prior.n_eff,
-        })
+        };
+        Some((estimate, pull?))
     }
 }
 

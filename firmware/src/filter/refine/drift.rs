@@ -1,0 +1,197 @@
+//! Whether the refined track's covariance is honest, judged by the pull its
+//! own updates leave unabsorbed, and the covariance reported when it is not.
+//!
+//! A track started from a cloud short of distinct particles can sit half a
+//! metre off with a σ of a few centimetres (camera-90-noisy, obs-one seed
+//! 92: a σ 0.45 m spread hiding a σ 0.02 m core that resampling kept), and
+//! its updates then move it only by what that tight prior lets them. A
+//! single step cannot tell: its bearings fit the offset pose about as well
+//! as the true one. A window of steps can, because their innovations keep
+//! pointing the same way. Each update at the prior mean `m` gives the
+//! gradient `gₖ = Σ w Hᵀ ν / σ²` and the information `Iₖ = Σ w Hᵀ H / σ²`
+//! of its matches. For a consistent track the innovations are white, with
+//! covariance `H P Hᵀ + R`, so over a window (exponentially weighted,
+//! [`DRIFT_WINDOW`] updates) `G = Σ λᵏ gₖ` has covariance
+//! `C = Σ λ²ᵏ (Iₖ + Iₖ Pₖ Iₖ)`, and `Gᵀ C⁻¹ G` is χ² with 3 degrees of
+//! freedom. A track off by a steady `b` gives `G ≈ J b` with
+//! `J = Σ λᵏ Iₖ`: the statistic grows with the window's information,
+//! where a per-step normalised innovation squared (χ² with as many degrees
+//! of freedom as detections) hardly moves, and one bearing a step (obs-one)
+//! counts as much as five.
+//!
+//! Beyond [`DRIFT_LIMIT`] the offset the window points to, `δ = J⁻¹ G`,
+//! joins the *reported* covariance, `P + δ δᵀ` (the second moment about
+//! the track's mean if the track is off by `δ`), and the one a restart
+//! from the cloud starts from. The track's own `P`, which weighs each
+//! update against its prior, is left as it is: widening it makes the track
+//! follow each step's detections, a less smoothed estimate (widened by the
+//! per-step statistic, fov-60's pooled ratio went from 1.16 to 1.42 and
+//! landmarks-10's from 1.03 to 1.22). So the estimate is the smoother's and
+//! the covariance says how far the evidence says it may be off.
+
+use super::{congruent, full, inverse, mul_vec, nees, outer, Sym};
+
+/// The window of the test, in updates: each update's pull weighs
+/// `1 − 1 / DRIFT_WINDOW` less per update since.
+pub const DRIFT_WINDOW: f32 = 150.0;
+
+/// The χ² (3 degrees of freedom) the window's pull must exceed before its
+/// offset is reported: the 99 % point.
+pub const DRIFT_LIMIT: f32 = 11.34;
+
+/// The χ² below which a reported offset is dropped again: the 90 % point.
+/// (A track a little too sure of itself hovers about the limit, and the
+/// widening would come and go every few updates.)
+pub const DRIFT_CLEAR: f32 = 6.25;
+
+/// One update's gradient and information at the prior mean (see the module
+/// docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pull {
+    /// `Σ w Hᵀ ν / σ²`.
+    pub gradient: [f32; 3],
+    /// `Σ w Hᵀ H / σ²`.
+    pub info: Sym,
+    /// The normalised innovation squared, `νᵀ (H P Hᵀ + R)⁻¹ ν`, with
+    /// `R = σ² / w` per match.
+    pub nis: f32,
+    /// `Σ w`, its expectation for a consistent track (each match counting
+    /// by the chance it is right).
+    pub matches: f32,
+}
+
+/// The window's sums since the track started, and the widening they give.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drift {
+    /// `G = Σ λᵏ gₖ`.
+    pull: [f32; 3],
+    /// `J = Σ λᵏ Iₖ`.
+    info: Sym,
+    /// `C = Σ λ²ᵏ (Iₖ + Iₖ Pₖ Iₖ)`.
+    var: Sym,
+    /// `Σ λᵏ NISₖ` and `Σ λᵏ Σ w`.
+    nis: f32,
+    matches: f32,
+    /// The scale of the innovations against their expectation, at least 1.
+    scale: f32,
+    /// `δ δᵀ` while the test fails, else zero.
+    widen: Sym,
+}
+
+impl Drift {
+    /// A track just started: no evidence against it.
+    pub const NONE: Drift = Drift {
+        pull: [0.0; 3],
+        info: [0.0; 6],
+        var: [0.0; 6],
+        nis: 0.0,
+        matches: 0.0,
+        scale: 1.0,
+        widen: [0.0; 6],
+    };
+
+    /// Adds an update's pull at the prior mean, whose covariance was
+    /// `prior`, and tests the window again.
+    pub fn add(&mut self, p: &Pull, prior: &Sym) {
+        let l = 1.0 - 1.0 / DRIFT_WINDOW;
+        let ipi = congruent(&full(&p.info), prior);
+        for (s, g) in self.pull.iter_mut().zip(&p.gradient) {
+            *s = l * *s + *g;
+        }
+        for (((j, c), i), q) in self
+            .info
+            .iter_mut()
+            .zip(self.var.iter_mut())
+            .zip(&p.info)
+            .zip(&ipi)
+        {
+            *j = l * *j + *i;
+            *c = (l * l) * *c + (*i + *q);
+        }
+        self.nis = l * self.nis + p.nis;
+        self.matches = l * self.matches + p.matches;
+        let scale = self.nis / self.matches;
+        self.scale = if scale > 1.0 && scale.is_finite() {
+            scale
+        } else {
+            1.0
+        };
+        let limit = if self.widen == [0.0; 6] {
+            DRIFT_LIMIT
+        } else {
+            DRIFT_CLEAR
+        };
+        self.widen = [0.0; 6];
+        if !(nees(&self.var, self.pull) > limit * self.scale) {
+            return;
+        }
+        if let Some(ji) = inverse(&self.info) {
+            let d = mul_vec(&ji, self.pull);
+            if d.iter().all(|v| v.is_finite()) {
+                self.widen = outer(d);
+            }
+        }
+    }
+
+    /// `cov` scaled by the innovations' scale, with the offset the window
+    /// points to if the test fails.
+    pub fn widened(&self, cov: &Sym) -> Sym {
+        let mut out = *cov;
+        for (o, w) in out.iter_mut().zip(&self.widen) {
+            *o = self.scale * *o + *w;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pull for a bearing from the origin to a landmark at `(lx, ly)`,
+    /// innovation `e`, σ² `var`.
+    fn bearing(lx: f32, ly: f32, e: f32, var: f32) -> Pull {
+        let r2 = lx * lx + ly * ly;
+        let h = [ly / r2, -lx / r2, -1.0];
+        let i = outer(h);
+        Pull {
+            gradient: [h[0] * e / var, h[1] * e / var, h[2] * e / var],
+            info: [
+                i[0] / var,
+                i[1] / var,
+                i[2] / var,
+                i[3] / var,
+                i[4] / var,
+                i[5] / var,
+            ],
+            nis: e * e / var,
+            matches: 1.0,
+        }
+    }
+
+    #[test]
+    fn innovations_that_keep_pointing_one_way_widen_the_covariance() {
+        let var = 0.035f32 * 0.035;
+        let prior = [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-5];
+        let lms = [(20.0, 5.0), (-10.0, 15.0), (3.0, -25.0), (-18.0, -9.0)];
+        // Innovations of alternating sign: no steady pull.
+        let mut d = Drift::NONE;
+        for k in 0..200 {
+            let (lx, ly) = lms[k % 4];
+            let e = if k % 2 == 0 { 0.03 } else { -0.03 };
+            d.add(&bearing(lx, ly, e, var), &prior);
+        }
+        assert_eq!(d.widened(&prior), prior);
+        // A track half a metre off in x: each bearing's innovation is what
+        // the offset gives, `h · b`.
+        let mut d = Drift::NONE;
+        for k in 0..200 {
+            let (lx, ly) = lms[k % 4];
+            let r2 = lx * lx + ly * ly;
+            d.add(&bearing(lx, ly, 0.5 * ly / r2, var), &prior);
+        }
+        let w = d.widened(&prior);
+        assert!((w[0] - prior[0] - 0.25).abs() < 0.02, "{w:?}");
+        assert!(w[3] - prior[3] < 0.01, "{w:?}");
+    }
+}
