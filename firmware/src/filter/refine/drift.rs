@@ -2,9 +2,11 @@
 //! own updates leave unabsorbed, and the covariance reported when it is not.
 //!
 //! A track started from a cloud short of distinct particles can sit half a
-//! metre off with a σ of a few centimetres (camera-90-noisy, obs-one seed
-//! 92: a σ 0.45 m spread hiding a σ 0.02 m core that resampling kept), and
-//! its updates then move it only by what that tight prior lets them. A
+//! metre off with a σ of a few centimetres (obs-one seed 92: a σ 0.45 m
+//! spread hiding a σ 0.02 m core that resampling kept), and its updates
+//! then move it only by what that tight prior lets them; more often, in the
+//! noisy narrow camera views, it sits two to four σ off for hundreds of
+//! steps (camera-90-noisy seed 129: 0.15–0.3 m at σ 0.05–0.15 m). A
 //! single step cannot tell: its bearings fit the offset pose about as well
 //! as the true one. A window of steps can, because their innovations keep
 //! pointing the same way. Each update at the prior mean `m` gives the
@@ -19,15 +21,27 @@
 //! of freedom as detections) hardly moves, and one bearing a step (obs-one)
 //! counts as much as five.
 //!
+//! The window also sums the updates' normalised innovation squared,
+//! `νᵀ (H P Hᵀ + R)⁻¹ ν`, against its expectation `Σ w` (each match
+//! counting by the chance it is right): their ratio, where above one, is
+//! the factor by which the innovations say the model understates the
+//! spread (confused colours and outliers that pass the gate, a prior too
+//! tight all round), the a-posteriori variance factor of a least-squares
+//! fit. The reported covariance is `s P`, and the pull's test is against
+//! `s C`.
+//!
 //! Beyond [`DRIFT_LIMIT`] the offset the window points to, `δ = J⁻¹ G`,
-//! joins the *reported* covariance, `P + δ δᵀ` (the second moment about
-//! the track's mean if the track is off by `δ`), and the one a restart
-//! from the cloud starts from. The track's own `P`, which weighs each
-//! update against its prior, is left as it is: widening it makes the track
-//! follow each step's detections, a less smoothed estimate (widened by the
-//! per-step statistic, fov-60's pooled ratio went from 1.16 to 1.42 and
-//! landmarks-10's from 1.03 to 1.22). So the estimate is the smoother's and
-//! the covariance says how far the evidence says it may be off.
+//! joins the *reported* covariance, `s P + δ δᵀ` (the second moment about
+//! the track's mean if the track is off by `δ`), until the test falls
+//! below [`DRIFT_CLEAR`]; a restart from the cloud starts from the
+//! reported covariance, and the window starts again with the track. The
+//! track's own `P`, which weighs each update against its prior, is left as
+//! it is: widening it makes the track follow each step's detections, a
+//! less smoothed estimate (widened by the per-step statistic, fov-60's
+//! pooled ratio went from 1.16 to 1.42 and landmarks-10's from 1.03 to
+//! 1.22). So the estimate is the smoother's, and the covariance the user
+//! gets is the smoother's widened by what its own innovations say about
+//! it: the honest one for the error of that estimate.
 
 use super::{congruent, full, inverse, mul_vec, nees, outer, Sym};
 
@@ -174,11 +188,11 @@ mod tests {
         let var = 0.035f32 * 0.035;
         let prior = [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-5];
         let lms = [(20.0, 5.0), (-10.0, 15.0), (3.0, -25.0), (-18.0, -9.0)];
-        // Innovations of alternating sign: no steady pull.
+        // Innovations of alternating sign at each landmark: no steady pull.
         let mut d = Drift::NONE;
         for k in 0..200 {
             let (lx, ly) = lms[k % 4];
-            let e = if k % 2 == 0 { 0.03 } else { -0.03 };
+            let e = if (k / 4) % 2 == 0 { 0.03 } else { -0.03 };
             d.add(&bearing(lx, ly, e, var), &prior);
         }
         assert_eq!(d.widened(&prior), prior);
@@ -193,5 +207,32 @@ mod tests {
         let w = d.widened(&prior);
         assert!((w[0] - prior[0] - 0.25).abs() < 0.02, "{w:?}");
         assert!(w[3] - prior[3] < 0.01, "{w:?}");
+    }
+
+    #[test]
+    fn innovations_wider_than_their_model_scale_the_covariance() {
+        let var = 0.035f32 * 0.035;
+        let prior = [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-5];
+        let lms = [(20.0, 5.0), (-10.0, 15.0), (3.0, -25.0), (-18.0, -9.0)];
+        // Twice the modelled σ, signs alternating at each landmark (no
+        // steady pull): the covariance is scaled by the normalised
+        // innovations, four.
+        let mut d = Drift::NONE;
+        for k in 0..400 {
+            let (lx, ly) = lms[k % 4];
+            let e = if (k / 4) % 2 == 0 { 0.07 } else { -0.07 };
+            d.add(&bearing(lx, ly, e, var), &prior);
+        }
+        let w = d.widened(&prior);
+        assert!((w[0] / prior[0] - 4.0).abs() < 0.1, "{w:?}");
+        assert!((w[5] / prior[5] - 4.0).abs() < 0.1, "{w:?}");
+        // Innovations inside their model never narrow it.
+        let mut d = Drift::NONE;
+        for k in 0..400 {
+            let (lx, ly) = lms[k % 4];
+            let e = if (k / 4) % 2 == 0 { 0.01 } else { -0.01 };
+            d.add(&bearing(lx, ly, e, var), &prior);
+        }
+        assert_eq!(d.widened(&prior), prior);
     }
 }
