@@ -202,6 +202,9 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     /// The probe (`filter::probe`): a track from a wide prior, and the
     /// detections it has absorbed.
     probe: Option<(Estimate, u16)>,
+    /// The evidence the track's updates leave unabsorbed, and the widening
+    /// of its reported covariance it gives ([`refine::Drift`]).
+    drift: refine::Drift,
 }
 
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
@@ -229,6 +232,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             spread: f32::INFINITY,
             search: None,
             probe: None,
+            drift: refine::Drift::NONE,
         }
     }
 

@@ -81,7 +81,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return;
         };
         let probe = match self.gauss_newton(probe, assoc, map) {
-            Some(p) if p.pose.is_finite() => p,
+            Some((p, _)) if p.pose.is_finite() => p,
             _ => probe,
         };
         // At most MAX_DETECTIONS an update: cannot reach u16::MAX.
