@@ -32,8 +32,32 @@
 
 use crate::map::Class;
 
-/// The most detections one sensor reading can hold.
-pub const MAX_DETECTIONS: usize = 64;
+/// The most detections one sensor reading can hold, and so one filter
+/// update takes: 64 (the wire's `DETECTIONS_PER_STEP`), or what a
+/// `max-detections-*` feature chose at build time.
+///
+/// The update's per-detection buffers (the association list, the weighing
+/// pass, the refinement's targets and nearest landmarks) are sized by it,
+/// a few kilobytes of stack at 64: a board with little RAM builds with a
+/// smaller capacity (the micro:bit, `max-detections-16`), the way
+/// smoltcp's `iface-max-addr-count-*` features size its buffers. Nothing
+/// the filter computes depends on it: a step within the capacity gives
+/// the same bits at every capacity. A sensor reading holds at most this
+/// many (a HIL node answers a step with more with a `Capacity` error, and
+/// its `Hello` advertises the capacity).
+pub const MAX_DETECTIONS: usize = if cfg!(feature = "max-detections-16") {
+    16
+} else if cfg!(feature = "max-detections-32") {
+    32
+} else {
+    64
+};
+
+#[cfg(all(feature = "max-detections-16", feature = "max-detections-32"))]
+compile_error!(
+    "features `max-detections-16` and `max-detections-32` are mutually exclusive: \
+     enable at most one detection capacity"
+);
 
 /// A batch of detections from one sensor reading.
 pub type Detections = heapless::Vec<Detection, MAX_DETECTIONS>;

@@ -45,6 +45,20 @@
 //! let est = pf.estimate();
 //! assert!(est.pose.x.abs() < 0.2 && est.pose.y.abs() < 0.2);
 //! ```
+//!
+//! # The detection capacity
+//!
+//! The particle, landmark and plan capacities are const generics; the most
+//! detections one step takes, [`hal::MAX_DETECTIONS`], is chosen at build
+//! time, because it sizes buffers deep inside the update (the association
+//! list, the weighing pass, the refinement's targets: kilobytes of stack
+//! at the default 64). A board with little RAM enables one of the features
+//! `max-detections-16` or `max-detections-32` (at most one: two are a
+//! compile error), as smoltcp's `iface-max-addr-count-*` features size its
+//! interface. A step within the capacity computes the same bits at every
+//! capacity; a sensor reading holds no more ([`hal::Detections`]), and a
+//! HIL node advertises its capacity in its `Hello` and answers a step with
+//! more with a `Capacity` error.
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 #![deny(unsafe_code)]

@@ -264,6 +264,12 @@ struct Common {
     /// Probability per detection of an extra spurious one [default: 0].
     #[arg(long, value_name = "P")]
     outlier_rate: Option<f32>,
+    /// Most detections the sensor reports a step, the first in id order (a
+    /// camera that reports at most N a frame) [default: 64; 1 to 64]. A
+    /// firmware built for fewer (the micro:bit's nodes: 16) refuses a run
+    /// above its capacity before it starts.
+    #[arg(long, value_name = "N")]
+    max_detections: Option<u32>,
     /// Control period, seconds [default: 0.1].
     #[arg(long, value_name = "S")]
     dt: Option<f32>,
@@ -311,7 +317,7 @@ impl Common {
             fov_deg,
             bearing_noise_deg
         );
-        set!(class_confusion, outlier_rate, dt);
+        set!(class_confusion, outlier_rate, max_detections, dt);
         if self.kidnap_at.is_some() {
             c.kidnap_at = self.kidnap_at;
         }

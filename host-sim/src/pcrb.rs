@@ -42,7 +42,7 @@
 //! (the sensor's bearing σ). Only landmarks inside the field of view
 //! `|bearing| ≤ fov/2` count. With `obs all` every landmark in view is
 //! measured and `I = Σ HᵀH/σ²` over them (the first
-//! [`MAX_DETECTIONS`] in id order, as the
+//! `--max-detections` in id order, as the
 //! sensor truncates); with `obs one` one of the `m` landmarks in view is
 //! drawn uniformly, independently of the pose, so the expected information
 //! is the mean `I = (1/m) Σ HᵀH/σ²`.
@@ -149,7 +149,6 @@
 use crate::config::{Correspondence, Obs, SimConfig};
 use crate::record::RunRecord;
 use firmware::geometry::{bearing, in_view, wrap};
-use firmware::hal::MAX_DETECTIONS;
 use firmware::map::Landmark;
 use firmware::model::Pose;
 use std::f64::consts::PI;
@@ -215,7 +214,7 @@ impl PcrbModel {
             bearing_sigma_rad: f64::from(cfg.bearing_noise_deg).to_radians(),
             fov_half_rad: f64::from(0.5 * cfg.fov_deg).to_radians(),
             obs: cfg.obs,
-            max_detections: MAX_DETECTIONS,
+            max_detections: cfg.max_detections as usize,
             slip_sigma: f64::from(cfg.world.slip_sigma),
             tick_sigma: f64::from(cfg.world.tick_sigma),
             metres_per_tick: f64::from(cfg.robot.metres_per_tick()),

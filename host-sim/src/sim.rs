@@ -440,7 +440,13 @@ fn drive(
     let mut world = World::new(cfg);
     let plan = plan(cfg)?;
     let bounds = world.bounds();
-    fw.start(&app_config(cfg), &bounds, world.landmarks(), &plan)?;
+    fw.start(
+        &app_config(cfg),
+        cfg.max_detections,
+        &bounds,
+        world.landmarks(),
+        &plan,
+    )?;
 
     let total = cfg.planned_steps();
     let mut rec = new_record(cfg, bounds, world.landmarks().to_vec(), total as usize);
@@ -556,7 +562,13 @@ fn replay_on(data: &Dataset, fw: &mut dyn Firmware) -> Result<RunOutput, SimErro
     let plan = plan(cfg)?;
     let bounds = data.map.core_bounds();
     let landmarks = data.map.core_landmarks();
-    fw.start(&app_config(cfg), &bounds, &landmarks, &plan)?;
+    fw.start(
+        &app_config(cfg),
+        cfg.max_detections,
+        &bounds,
+        &landmarks,
+        &plan,
+    )?;
     let mut rec = new_record(cfg, bounds, landmarks, data.steps.len());
     rec.snapshots.extend(fw.particles(0)?);
     let mut goals = Goals::new(cfg, &plan);

@@ -78,6 +78,8 @@ struct SensorModel {
     correspondence: Correspondence,
     class_confusion: f32,
     outlier_rate: f32,
+    /// Most detections a reading holds (`--max-detections`).
+    max_detections: usize,
 }
 
 impl World {
@@ -101,6 +103,7 @@ impl World {
                 correspondence: cfg.correspondence,
                 class_confusion: cfg.class_confusion,
                 outlier_rate: cfg.outlier_rate,
+                max_detections: cfg.max_detections as usize,
             },
             noise: cfg.world,
             lag: (cfg.motor_model == MotorModel::Lag).then(|| {
@@ -283,8 +286,8 @@ impl World {
     }
 
     /// The bearing sensor's reading at the true pose: fills `out` (at most
-    /// its capacity, the first in id order) and returns records of what was
-    /// reported with the truth beside it.
+    /// `--max-detections` and its capacity, the first in id order) and
+    /// returns records of what was reported with the truth beside it.
     pub fn sense(&mut self, out: &mut Detections) -> Vec<DetectionRecord> {
         out.clear();
         let m = self.cfg;
@@ -334,7 +337,7 @@ impl World {
                 });
             }
         }
-        records.truncate(out.capacity());
+        records.truncate(m.max_detections.min(out.capacity()));
         for r in &records {
             // Cannot fail: truncated to the capacity above.
             let _ = out.push(Detection {

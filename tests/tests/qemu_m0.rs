@@ -3,8 +3,11 @@
 //! in-process node (`sil`) byte for byte, for its float node (soft float)
 //! and for its fixed-point node (`--arith fixed`); the host refuses a node
 //! of the other arithmetic, and a configuration over the board's particle
-//! capacity, before it starts; and each node's RAM at that capacity,
-//! `.bss` and the running node's deepest stack, fits the board's RAM.
+//! or detection capacity, before it starts; and each node's RAM at that
+//! capacity, `.bss` and the running node's deepest stack, fits the board's
+//! 16 KB. Every run here has the board's sensor: at most
+//! [`M0_MAX_DETECTIONS`] detections a step, on `sil` too, so both see the
+//! same world.
 //!
 //! Skips loudly without `qemu-system-arm` unless `CI` is set (as the other
 //! QEMU tests do).
@@ -17,21 +20,38 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-/// The M0 board's particle capacity (`PARTICLES` in its `src/main.rs`).
-const M0_PARTICLES: u32 = 512;
+/// The M0 float node's particle capacity (`PARTICLES` in the board's
+/// `src/main.rs`).
+const M0_PARTICLES: u32 = 160;
 
-/// The RAM the M0 nodes link for (`memory-microbit.x`: the nRF51822's
-/// 32 KB option; the micro:bit v1 has 16 KB).
-const M0_RAM_BYTES: u64 = 32 * 1024;
+/// The M0 fixed-point node's (`src/bin/qemu-microbit-fixed.rs`).
+const M0_FIXED_PARTICLES: u32 = 128;
+
+/// The M0 board's detection capacity (its `firmware` feature
+/// `max-detections-16`; the nodes' `Hello` says so).
+const M0_MAX_DETECTIONS: u32 = 16;
+
+/// `tests::cfg` with the board's sensor (at most [`M0_MAX_DETECTIONS`] a
+/// step).
+fn m0_cfg(steps: u32, seed: u64) -> SimConfig {
+    SimConfig {
+        max_detections: M0_MAX_DETECTIONS,
+        ..tests::cfg(steps, seed)
+    }
+}
+
+/// The RAM the M0 nodes link for (`memory-microbit.x`: the micro:bit v1's
+/// 16 KB, QEMU's default).
+const M0_RAM_BYTES: u64 = 16 * 1024;
 
 /// What the nodes must leave free at their deepest (README.md's margin).
 const M0_RAM_MARGIN_BYTES: u64 = 1024;
 
-/// The deepest stack either node may reach (README.md: 11 780 B float,
-/// 11 756 B fixed measured, once the update's phases got frames of their
-/// own): a change that stacks them again fails here, not only when it
-/// outgrows the RAM.
-const M0_STACK_BUDGET_BYTES: u64 = 12 * 1024;
+/// The deepest stack either node may reach (README.md: 7 644 B float,
+/// 8 412 B fixed measured, with 16 detections a step and the update's
+/// phases in frames of their own): a change that stacks them again fails
+/// here, not only when it outgrows the RAM.
+const M0_STACK_BUDGET_BYTES: u64 = 9 * 1024;
 
 /// The fixed-point node's ELF (built with the float one by [`m0_elf`]), or
 /// `None` where that skips.
@@ -81,12 +101,24 @@ fn m0_elf() -> Option<PathBuf> {
 #[test]
 fn m0_trace_equals_sil_byte_for_byte() {
     let Some(elf) = m0_elf() else { return };
-    // Short (CI has a budget): 25 steps at 200 particles, ~3 s in QEMU.
-    let mut c = tests::cfg(25, 3);
-    c.particles = 200;
+    // Short (CI has a budget): 25 steps at the capacity, ~3 s in QEMU.
+    let mut c = m0_cfg(25, 3);
+    c.particles = M0_PARTICLES;
     let m0 = tests::run_on(&c, Target::QemuM0(Some(elf)), None);
     let sil = tests::run_on(&c, Target::Sil, None);
     assert_eq!(m0.record.steps.len(), 25);
+    // The sensor's capacity binds (40 landmarks all around): the board
+    // and `sil` (built for 64) see the same 16 a step.
+    assert!(m0
+        .record
+        .steps
+        .iter()
+        .any(|s| s.detections.len() == M0_MAX_DETECTIONS as usize));
+    assert!(m0
+        .record
+        .steps
+        .iter()
+        .all(|s| s.detections.len() <= M0_MAX_DETECTIONS as usize));
     assert_eq!(trace_csv(&m0.record), trace_csv(&sil.record));
 }
 
@@ -95,7 +127,7 @@ fn m0_fixed_trace_equals_sil_fixed_byte_for_byte() {
     let Some(elf) = m0_fixed_elf() else { return };
     // Short, few particles (CI has a budget); enough steps for the filter
     // to resample and localise, so the integer kernels all run.
-    let mut c = tests::cfg(30, 5);
+    let mut c = m0_cfg(30, 5);
     c.particles = 100;
     let m0 = run_arith(&c, Target::QemuM0(Some(elf)), Arith::Fixed).expect("qemu-m0 fixed");
     let sil = run_arith(&c, Target::Sil, Arith::Fixed).expect("sil fixed");
@@ -118,7 +150,7 @@ fn a_node_of_the_other_arithmetic_is_refused_by_name() {
     let (Some(float_elf), Some(fixed_elf)) = (m0_elf(), m0_fixed_elf()) else {
         return;
     };
-    let c = tests::cfg(3, 1);
+    let c = m0_cfg(3, 1);
     for (elf, asked, firmware) in [
         (float_elf, Arith::Fixed, "float"),
         (fixed_elf, Arith::Float, "fixed"),
@@ -141,7 +173,7 @@ fn a_node_of_the_other_arithmetic_is_refused_by_name() {
 #[test]
 fn over_capacity_is_refused_with_the_capacity_named() {
     let Some(elf) = m0_elf() else { return };
-    let mut c = tests::cfg(5, 1);
+    let mut c = m0_cfg(5, 1);
     c.particles = M0_PARTICLES + 1;
     let opts = sim::RunOptions {
         target: Target::QemuM0(Some(elf)),
@@ -151,13 +183,38 @@ fn over_capacity_is_refused_with_the_capacity_named() {
         Err(e @ SimError::TooManyParticles { asked, capacity }) => {
             assert_eq!((asked, capacity), (M0_PARTICLES + 1, M0_PARTICLES));
             let msg = e.to_string();
-            assert!(msg.contains("513") && msg.contains("512"), "{msg}");
+            assert!(msg.contains("161") && msg.contains("160"), "{msg}");
         }
         Err(e) => panic!("refused for the wrong reason: {e}"),
         Ok(_) => panic!(
             "{} particles ran on a {M0_PARTICLES}-particle board",
             c.particles
         ),
+    }
+}
+
+#[test]
+fn a_sensor_over_the_detection_capacity_is_refused_naming_the_flag() {
+    let Some(elf) = m0_elf() else { return };
+    let mut c = m0_cfg(5, 1);
+    c.particles = M0_PARTICLES;
+    c.max_detections = M0_MAX_DETECTIONS + 1;
+    let opts = sim::RunOptions {
+        target: Target::QemuM0(Some(elf)),
+        ..sim::RunOptions::default()
+    };
+    match sim::run_with(&c, &opts, &mut |_, _| {}) {
+        Err(e @ SimError::TooManyDetections { asked, capacity }) => {
+            assert_eq!((asked, u32::from(capacity)), (17, M0_MAX_DETECTIONS));
+            let msg = e.to_string();
+            assert!(
+                msg.contains("--max-detections 17 exceeds the firmware's capacity of 16")
+                    && msg.contains("run with --max-detections 16"),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("refused for the wrong reason: {e}"),
+        Ok(_) => panic!("a 17-detection sensor ran on a 16-detection board"),
     }
 }
 
@@ -180,12 +237,14 @@ fn each_node_fits_its_ram_at_capacity() {
     };
     // At the capacity, from a global start (the progressive-correction
     // stages run: this seed converges at step 2), colours only: README.md's
-    // deepest case. Three steps: each is seconds of soft float at 512
-    // particles.
-    let mut c = tests::cfg(3, 2);
-    c.particles = M0_PARTICLES;
+    // deepest case. Three steps.
+    let mut c = m0_cfg(3, 2);
     c.correspondence = Correspondence::Class;
-    for (elf, arith) in [(float_elf, Arith::Float), (fixed_elf, Arith::Fixed)] {
+    for (elf, arith, particles) in [
+        (float_elf, Arith::Float, M0_PARTICLES),
+        (fixed_elf, Arith::Fixed, M0_FIXED_PARTICLES),
+    ] {
+        c.particles = particles;
         let out = run_arith(&c, Target::QemuM0(Some(elf.clone())), arith).expect("qemu-m0 run");
         let peak = stack_peak(&out);
         let ram = host_sim::bench::elf_sizes(&elf)
@@ -193,7 +252,7 @@ fn each_node_fits_its_ram_at_capacity() {
             .static_ram();
         let _ = writeln!(
             std::io::stderr(),
-            "M0 {} node at {M0_PARTICLES} particles: .data+.bss {ram} B, stack peak {peak} B, \
+            "M0 {} node at {particles} particles: .data+.bss {ram} B, stack peak {peak} B, \
              {} B of {M0_RAM_BYTES} free",
             arith.name(),
             M0_RAM_BYTES.saturating_sub(ram + peak)

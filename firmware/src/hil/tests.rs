@@ -429,6 +429,60 @@ fn bad_setup_is_refused_and_changes_nothing() {
     ));
 }
 
+/// A step of `n` detections (landmarks 0..6 in turn).
+fn step_of(seq: u32, n: usize) -> HostMsg {
+    let HostMsg::Step(mut s) = step(seq, 0) else {
+        unreachable!()
+    };
+    s.detections = (0..n)
+        .map(|i| WireDetection {
+            bearing_rad: 0.01 * i as f32,
+            class: (i % 3) as u8,
+            landmark_id: Some((i % 6) as u16),
+        })
+        .collect();
+    HostMsg::Step(s)
+}
+
+#[test]
+fn the_detection_capacity_is_advertised_and_a_step_over_it_refused() {
+    use crate::hal::MAX_DETECTIONS;
+    let mut node = Node::new();
+    match &talk(
+        &mut node,
+        &HostMsg::Hello {
+            protocol_version: PROTOCOL_VERSION,
+        },
+    )[..]
+    {
+        [DeviceMsg::Hello { max_detections, .. }] => {
+            assert_eq!(usize::from(*max_detections), MAX_DETECTIONS);
+        }
+        other => panic!("{other:?}"),
+    }
+    set_up(&mut node);
+    // At the capacity: stepped, every detection used.
+    match &talk(&mut node, &step_of(1, MAX_DETECTIONS))[..] {
+        [DeviceMsg::StepOutput(o)] => assert_eq!(usize::from(o.used), MAX_DETECTIONS),
+        other => panic!("{other:?}"),
+    }
+    // Over it (a `max-detections-*` build: the wire carries more), an
+    // error naming the capacity, and the node steps on.
+    if MAX_DETECTIONS < hil_protocol::DETECTIONS_PER_STEP {
+        assert!(matches!(
+            talk(&mut node, &step_of(2, MAX_DETECTIONS + 1))[..],
+            [DeviceMsg::Error {
+                code: ErrorCode::Capacity,
+                detail
+            }] if detail as usize == MAX_DETECTIONS
+        ));
+        assert!(matches!(
+            talk(&mut node, &step_of(2, 1))[..],
+            [DeviceMsg::StepOutput(_)]
+        ));
+    }
+}
+
 #[test]
 fn nan_bearings_and_unknown_classes_are_dropped_not_fatal() {
     let mut node = Node::new();

@@ -2,7 +2,7 @@
 //! variant, naming the flag or key at fault. The firmware's own validation
 //! errors are wrapped, not stringified.
 
-use super::{MAX_LANDMARKS, MAX_PARTICLES, MAX_PLAN};
+use super::{MAX_DETECTIONS, MAX_LANDMARKS, MAX_PARTICLES, MAX_PLAN};
 use firmware::driver::DriverError;
 use firmware::filter::FilterError;
 use firmware::model::ModelError;
@@ -48,6 +48,8 @@ pub enum ConfigError {
     TooManyParticles(u32),
     /// More landmarks than a map holds.
     TooManyLandmarks(u32),
+    /// A sensor detection capacity outside 1 to [`MAX_DETECTIONS`].
+    MaxDetections(u32),
     /// More waypoints than a plan holds.
     TooManyWaypoints(usize),
     /// More command segments than a plan holds.
@@ -260,6 +262,11 @@ impl fmt::Display for ConfigError {
             ConfigError::TooManyLandmarks(n) => write!(
                 f,
                 "--landmarks {n} exceeds the map capacity of {MAX_LANDMARKS}"
+            ),
+            ConfigError::MaxDetections(n) => write!(
+                f,
+                "--max-detections {n} must be in 1 to {MAX_DETECTIONS} (the most detections \
+                 a step carries)"
             ),
             ConfigError::TooManyWaypoints(n) => {
                 write!(f, "{n} waypoints exceed the plan capacity of {MAX_PLAN}")

@@ -26,6 +26,9 @@ pub const MAX_PARTICLES: u32 = 131_072;
 pub const MAX_LANDMARKS: u32 = 256;
 /// Most waypoints or command segments in a plan.
 pub const MAX_PLAN: usize = 1024;
+/// Most detections the simulated sensor may report a step (the wire's and
+/// the host's firmware builds' capacity, `firmware::hal::MAX_DETECTIONS`).
+pub const MAX_DETECTIONS: u32 = firmware::hal::MAX_DETECTIONS as u32;
 
 /// The seed's three simulation modes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -157,6 +160,14 @@ pub struct SimConfig {
     /// Probability, per genuine detection, of an extra spurious detection
     /// at a random bearing.
     pub outlier_rate: f32,
+    /// Most detections the sensor reports a step (a camera whose frames
+    /// carry at most this many; the first in id order are kept), 1 to
+    /// [`MAX_DETECTIONS`]. A firmware built with a smaller detection
+    /// capacity (the micro:bit's 16) needs a run within it. Absent from
+    /// `config.toml` at its default, 64, so files from before the key
+    /// stay the same.
+    #[serde(skip_serializing_if = "SimConfig::is_default_max_detections")]
+    pub max_detections: u32,
     /// Control period, seconds.
     pub dt: f32,
     /// Teleport the true robot to a random pose before this step (a
@@ -209,6 +220,7 @@ impl Default for SimConfig {
             correspondence: Correspondence::Known,
             class_confusion: 0.0,
             outlier_rate: 0.0,
+            max_detections: MAX_DETECTIONS,
             dt: 0.1,
             kidnap_at: None,
             start: [0.0, 0.0, 0.0],
@@ -228,6 +240,12 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
+    /// Whether `n` is the default detection capacity (serde's
+    /// `skip_serializing_if`).
+    fn is_default_max_detections(n: &u32) -> bool {
+        *n == MAX_DETECTIONS
+    }
+
     /// Reads a TOML file; missing keys take their defaults.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -281,6 +299,9 @@ impl SimConfig {
         }
         if self.landmarks > MAX_LANDMARKS {
             return Err(E::TooManyLandmarks(self.landmarks));
+        }
+        if !(1..=MAX_DETECTIONS).contains(&self.max_detections) {
+            return Err(E::MaxDetections(self.max_detections));
         }
         check(
             finite_pos(self.map_half) && self.map_half <= 1.0e5,
@@ -484,6 +505,15 @@ mod tests {
         c.validate().unwrap();
         let back = SimConfig::from_toml(&c.to_toml()).unwrap();
         assert_eq!(c, back);
+        // The detection capacity is written only when it is not the
+        // default, and read back.
+        assert!(!c.to_toml().contains("max_detections"));
+        let sixteen = SimConfig {
+            max_detections: 16,
+            ..SimConfig::default()
+        };
+        assert!(sixteen.to_toml().contains("max_detections = 16"));
+        assert_eq!(SimConfig::from_toml(&sixteen.to_toml()).unwrap(), sixteen);
     }
 
     #[test]
@@ -530,6 +560,14 @@ mod tests {
                 Box::new(|c| c.particles = MAX_PARTICLES + 1),
             ),
             ("empty map", Box::new(|c| c.landmarks = 0)),
+            (
+                "--max-detections 0 must be in 1 to 64",
+                Box::new(|c| c.max_detections = 0),
+            ),
+            (
+                "--max-detections 65 must be in 1 to 64",
+                Box::new(|c| c.max_detections = 65),
+            ),
             ("guard_margin_m", Box::new(|c| c.guard_margin_m = -1.0)),
             (
                 "exceeds the map capacity",

@@ -100,16 +100,16 @@ pub const M4F: BoardSpec = BoardSpec {
 };
 
 /// The Cortex-M0 board (`--target qemu-m0`): the HIL node on QEMU's
-/// micro:bit with the nRF51822's 32 KB RAM option (the float core's step
-/// needs 17 KB of stack, more than the micro:bit's 16 KB hold beside any
-/// filter: firmware/boards/qemu-microbit/README.md), the bench on
-/// mps2-an385 (the same thumbv6m code, 4 MiB).
+/// micro:bit as it boots, with the micro:bit v1's 16 KB of RAM (the nodes
+/// built for 16 detections a step:
+/// firmware/boards/qemu-microbit/README.md), the bench on mps2-an385 (the
+/// same thumbv6m code, 4 MiB).
 pub const M0: BoardSpec = BoardSpec {
     dir: "firmware/boards/qemu-microbit",
     target: "thumbv6m-none-eabi",
     node_bin: "qemu-microbit",
     node_machine: Machine::Microbit,
-    node_args: &["-global", "nrf51-soc.sram-size=32768"],
+    node_args: &[],
     bench_machine: Machine::Mps2An385,
 };
 

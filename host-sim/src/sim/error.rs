@@ -22,6 +22,13 @@ pub enum SimError {
         /// The firmware's capacity.
         capacity: u32,
     },
+    /// More detections a step (`--max-detections`) than the firmware takes.
+    TooManyDetections {
+        /// Asked for.
+        asked: u32,
+        /// The firmware's capacity (its `Hello`'s `max_detections`).
+        capacity: u16,
+    },
     /// More landmarks than the firmware holds.
     TooManyLandmarks {
         /// Asked for.
@@ -71,6 +78,11 @@ impl fmt::Display for SimError {
             SimError::TooManyParticles { asked, capacity } => write!(
                 f,
                 "{REFUSED}: --particles {asked} exceeds the firmware's capacity of {capacity}"
+            ),
+            SimError::TooManyDetections { asked, capacity } => write!(
+                f,
+                "{REFUSED}: --max-detections {asked} exceeds the firmware's capacity of \
+                 {capacity} detections a step (run with --max-detections {capacity})"
             ),
             SimError::TooManyLandmarks { asked, capacity } => write!(
                 f,

@@ -15,9 +15,12 @@ use hil_protocol::{Arithmetic, StepInput};
 
 /// The firmware as the run loop sees it, whatever the target.
 pub(super) trait Firmware {
+    /// Sets the firmware up for a run whose sensor reports at most
+    /// `max_detections` a step (`--max-detections`).
     fn start(
         &mut self,
         cfg: &AppConfig,
+        max_detections: u32,
         bounds: &Bounds,
         landmarks: &[Landmark],
         plan: &Plan<MAX_PLAN>,
@@ -43,10 +46,14 @@ impl<const N: usize, A: Arith> Firmware for Direct<N, A> {
     fn start(
         &mut self,
         cfg: &AppConfig,
+        max_detections: u32,
         bounds: &Bounds,
         landmarks: &[Landmark],
         plan: &Plan<MAX_PLAN>,
     ) -> Result<(), SimError> {
+        // The core here is the host's build: it takes every detection the
+        // configuration's validation lets through.
+        let _ = max_detections;
         let mut app = Box::new(App::unconfigured(*bounds));
         app.set_up(*cfg, *bounds, landmarks, plan.clone())
             .map_err(SimError::App)?;
@@ -147,6 +154,7 @@ impl Firmware for Linked {
     fn start(
         &mut self,
         cfg: &AppConfig,
+        max_detections: u32,
         bounds: &Bounds,
         landmarks: &[Landmark],
         plan: &Plan<MAX_PLAN>,
@@ -163,6 +171,12 @@ impl Firmware for Linked {
             return Err(SimError::TooManyParticles {
                 asked: cfg.particles,
                 capacity: hello.particle_capacity,
+            });
+        }
+        if max_detections > u32::from(hello.max_detections) {
+            return Err(SimError::TooManyDetections {
+                asked: max_detections,
+                capacity: hello.max_detections,
             });
         }
         if landmarks.len() > usize::from(hello.landmark_capacity) {

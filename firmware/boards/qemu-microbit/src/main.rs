@@ -5,14 +5,14 @@
 //! [`qemu_microbit::node`] loop, driven by `host-sim --target qemu-m0`. The
 //! fixed-point node is `src/bin/qemu-microbit-fixed.rs`.
 //!
-//! 32 KB of RAM (the nRF51822 QFAC; the float step needs more stack than
-//! the micro:bit's 16 KB hold) bound the capacity; README.md has the
-//! arithmetic.
+//! The micro:bit's 16 KB of RAM bound the capacity: 16 detections a step
+//! (the `firmware` feature `max-detections-16`, Cargo.toml) and
+//! [`PARTICLES`]; README.md has the arithmetic.
 #![no_std]
 #![no_main]
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
-/// it; the node says so in its `Hello`). README.md: what 32 KB hold.
-pub const PARTICLES: usize = 512;
+/// it; the node says so in its `Hello`). README.md: what 16 KB hold.
+pub const PARTICLES: usize = 160;
 
 qemu_microbit::node_main!(firmware::filter::Float, PARTICLES);

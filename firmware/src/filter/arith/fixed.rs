@@ -72,9 +72,16 @@ const TURNS_PER_RAD: f32 = 4_294_967_296.0 / TAU;
 const QUARTER: u32 = 1 << 30;
 /// Fractional bits of the per-particle log-likelihood sums (Q12 nats).
 const LL_FRAC: u32 = 12;
-/// The largest penalty of one detection, nats: `MAX_DETECTIONS` of them fit
-/// an `i32` in Q12.
-const MAX_PENALTY: f32 = (1u64 << 31) as f32 / (1u32 << LL_FRAC) as f32 / MAX_DETECTIONS as f32;
+/// Detections whose penalties [`MAX_PENALTY`] lets one `i32` sum: 64, the
+/// largest detection capacity. Its own constant, not
+/// [`MAX_DETECTIONS`]: a board built with fewer detections a step
+/// (`max-detections-16`) clamps to the same cap, so its bits are the
+/// 64-detection build's.
+const PENALTY_TERMS: usize = 64;
+const _: () = assert!(MAX_DETECTIONS <= PENALTY_TERMS);
+/// The largest penalty of one detection, nats: [`PENALTY_TERMS`] of them
+/// fit an `i32` in Q12.
+const MAX_PENALTY: f32 = (1u64 << 31) as f32 / (1u32 << LL_FRAC) as f32 / PENALTY_TERMS as f32;
 /// CORDIC steps ([`atan2_turns`]): the last rotates by atan(2⁻¹²),
 /// 0.24 mrad, about the bearing's worst error.
 const CORDIC_STEPS: usize = 13;

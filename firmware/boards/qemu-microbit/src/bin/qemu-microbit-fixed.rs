@@ -8,7 +8,8 @@
 #![no_std]
 #![no_main]
 
-/// Particle capacity of this build (README.md: what 32 KB hold).
-pub const PARTICLES: usize = 512;
+/// Particle capacity of this build (README.md: what 16 KB hold; fewer
+/// than the float node's, its weighing pass's stack is deeper).
+pub const PARTICLES: usize = 128;
 
 qemu_microbit::node_main!(firmware::filter::Fixed, PARTICLES);
