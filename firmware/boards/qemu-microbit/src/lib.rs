@@ -1,8 +1,8 @@
 //! # qemu-microbit: the firmware on QEMU's micro:bit (nRF51822, Cortex-M0)
 //!
 //! The board `qemu-system-arm -machine microbit` emulates: a Cortex-M0 with
-//! no FPU and 16 KB of RAM (this node links for the 32 KB nRF51822 variant:
-//! README.md says why). Its UART ([`uart`]) is the link to the host,
+//! no FPU and 16 KB of RAM, which the nodes link for (built for 16
+//! detections a step: README.md has the arithmetic). Its UART ([`uart`]) is the link to the host,
 //! semihosting carries diagnostics and the exit status, SysTick under
 //! `-icount shift=0` counts instructions ([`cycles`]).
 //!
