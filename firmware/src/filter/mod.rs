@@ -79,6 +79,7 @@ mod config;
 mod lanes;
 mod measurement;
 mod moments;
+mod probe;
 mod prune;
 mod refine;
 mod resample;
@@ -198,6 +199,12 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     /// The offset to the better pose the refinement's local search found in
     /// the last update, and how many updates in a row found it there.
     search: Option<([f32; 3], u8)>,
+    /// The probe (`filter::probe`): a track from a wide prior, and the
+    /// detections it has absorbed.
+    probe: Option<(Estimate, u16)>,
+    /// The evidence the track's updates leave unabsorbed, and the widening
+    /// of its reported covariance it gives ([`refine::Drift`]).
+    drift: refine::Drift,
 }
 
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
@@ -224,6 +231,8 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             w_lost: LOST_REFERENCE,
             spread: f32::INFINITY,
             search: None,
+            probe: None,
+            drift: refine::Drift::NONE,
         }
     }
 
@@ -305,6 +314,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.w_lost = LOST_REFERENCE;
         self.spread = f32::INFINITY;
         self.search = None;
+        self.probe = None;
     }
 
     /// Spreads `n` equally weighted particles uniformly over the bounds, with
@@ -468,6 +478,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         report.particles = self.len as u32;
         self.refine(&assoc, map, &report);
+        self.follow_probe(&assoc, map);
         self.spread = self.cloud_estimate().position_sigma();
         Ok(report)
     }
@@ -520,12 +531,21 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // (β ≈ 0, then a full-width jitter that throws away what the
         // cloud knew): resample it first, without jitter. (A spread
         // cloud keeps the jitter: it is the diversity it converges by.)
-        if matches!(lik, Lik::Robust(_)) && self.n_eff() < self.config.stage_ess * n {
+        let robust = matches!(lik, Lik::Robust(_));
+        let resample_first = robust && self.n_eff() < self.config.stage_ess * n;
+        if resample_first {
             self.resample_to(self.len, rng);
         }
+        // The weighing pass left the robust log-likelihoods of these very
+        // particles in scratch: the first robust stage reuses them (the same
+        // bits) unless resampling moved the particles.
+        let mut fresh = robust && !resample_first;
         let mut remaining = 1.0f32;
         while report.stages < self.config.max_stages && remaining > 0.0 {
-            self.log_likelihoods(&pass, map);
+            if !fresh {
+                self.log_likelihoods(&pass, map);
+            }
+            fresh = false;
             let beta = self.stage_beta(remaining);
             self.apply(beta);
             remaining = if beta >= remaining {

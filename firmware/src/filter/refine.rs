@@ -63,6 +63,15 @@
 //! samples can be far tighter than its error, and the track would
 //! otherwise inherit that.
 //!
+//! The covariance reported is the track's, widened by the offset its
+//! innovations keep pointing to over a window of updates when they fail a
+//! χ² test (see [`Drift`]): a track started from such a cloud can still sit
+//! half a metre off at a σ of centimetres, and the test finds it where a
+//! single step cannot. The track's own covariance, which weighs each update
+//! against its prior, is not widened (a less smoothed estimate), so the
+//! estimate is the same and only what it claims changes; a restart from
+//! the cloud starts from the widened one.
+//!
 //! A concentrated cloud can also be sure of a pose a metre off (after a
 //! kidnapping, the cloud that re-converged from the injected particles),
 //! and the track, started from it, with it. So with known ids each update
@@ -118,6 +127,11 @@
 //! let est = pf.estimate();
 //! assert!(est.pose.x.abs() < 0.05 && est.pose.y.abs() < 0.05);
 //! ```
+
+mod drift;
+
+pub(super) use drift::Drift;
+use drift::Pull;
 
 use super::measurement::{Assoc, Target};
 use super::{Arith, Estimate, ParticleFilter, UpdateReport};
@@ -188,7 +202,7 @@ pub const LOCAL_PRIOR: [f32; 6] = [1.0, 0.0, 0.0, 1.0, 0.0, 0.01];
 
 /// A symmetric 3×3 matrix over `(x, y, θ)`, upper triangle row by row:
 /// `[xx, xy, xθ, yy, yθ, θθ]`.
-type Sym = [f32; 6];
+pub(super) type Sym = [f32; 6];
 
 fn full(a: &Sym) -> [[f32; 3]; 3] {
     [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]]
@@ -225,7 +239,7 @@ fn congruent(a: &[[f32; 3]; 3], s: &Sym) -> Sym {
 
 /// The inverse of a symmetric positive-definite matrix, by cofactors; none
 /// if it is not positive definite or not finite.
-fn inverse(a: &Sym) -> Option<Sym> {
+pub(super) fn inverse(a: &Sym) -> Option<Sym> {
     let [xx, xy, xt, yy, yt, tt] = *a;
     let c00 = yy * tt - yt * yt;
     let c01 = xt * yt - xy * tt;
@@ -258,7 +272,7 @@ fn mul_vec(a: &Sym, v: [f32; 3]) -> [f32; 3] {
 }
 
 /// `vᵀ A⁻¹ v`, infinite when `A` is not positive definite.
-fn nees(a: &Sym, v: [f32; 3]) -> f32 {
+pub(super) fn nees(a: &Sym, v: [f32; 3]) -> f32 {
     match inverse(a) {
         Some(i) => {
             let w = mul_vec(&i, v);
@@ -269,8 +283,8 @@ fn nees(a: &Sym, v: [f32; 3]) -> f32 {
 }
 
 /// The bearing of `(lx, ly)` from `x`, relative to its heading (unwrapped).
-fn bearing_from(x: Pose, lx: f32, ly: f32) -> f32 {
-    math::atan2(ly - x.y, lx - x.x) - x.theta
+fn bearing_from<A: Arith>(x: Pose, lx: f32, ly: f32) -> f32 {
+    A::atan2(ly - x.y, lx - x.x) - x.theta
 }
 
 /// The refinement's matched detections: landmark position, bearing, the
@@ -289,11 +303,11 @@ type Groups = heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }>;
 
 /// How many of the known-id detections `assoc` fall inside the squared
 /// innovation `gate` at `p`, and the sum of their squared innovations.
-fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
+fn known_inside<A: Arith>(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
     let (mut inside, mut sum) = (0usize, 0.0f32);
     for a in assoc {
         if let Target::Known { x, y } = a.target {
-            let e = wrap(a.bearing - bearing_from(p, x, y));
+            let e = wrap(a.bearing - bearing_from::<A>(p, x, y));
             let e2 = e * e;
             if e2 <= gate {
                 inside += 1;
@@ -307,22 +321,30 @@ fn known_inside(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
 /// Adds one bearing `z` to landmark `l`, weighed `wv` (its weight over the
 /// bearing variance), to a Gauss–Newton step at `x`: `hhᵀ·wv` to the
 /// information `info`, `h·e·wv` to the gradient `g` (`h` the bearing's
-/// Jacobian, `e` its wrapped innovation). A landmark at `x` or a NaN
-/// distance adds nothing.
-fn add_bearing(info: &mut Sym, g: &mut [f32; 3], x: Pose, l: (f32, f32), z: f32, wv: f32) {
+/// Jacobian, `e` its wrapped innovation); returns `e²·wv`. A landmark at
+/// `x` or a NaN distance adds nothing.
+fn add_bearing<A: Arith>(
+    info: &mut Sym,
+    g: &mut [f32; 3],
+    x: Pose,
+    l: (f32, f32),
+    z: f32,
+    wv: f32,
+) -> f32 {
     let (dx, dy) = (l.0 - x.x, l.1 - x.y);
     let r2 = dx * dx + dy * dy;
     if r2.is_nan() || r2 <= 0.0 {
-        return;
+        return 0.0;
     }
     let h = [dy / r2, -dx / r2, -1.0];
-    let e = wrap(z - bearing_from(x, l.0, l.1));
+    let e = wrap(z - bearing_from::<A>(x, l.0, l.1));
     for (v, hh) in info.iter_mut().zip(&outer(h)) {
         *v += *hh * wv;
     }
     for (gi, hi) in g.iter_mut().zip(&h) {
         *gi += *hi * e * wv;
     }
+    e * e * wv
 }
 
 /// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
@@ -342,7 +364,7 @@ fn class_only(assoc: &[Assoc]) -> bool {
 }
 
 /// `x − m` with the heading wrapped.
-fn diff(x: Pose, m: Pose) -> [f32; 3] {
+pub(super) fn diff(x: Pose, m: Pose) -> [f32; 3] {
     [x.x - m.x, x.y - m.y, kernel::wrap(x.theta - m.theta)]
 }
 
@@ -415,6 +437,41 @@ fn disagreement_cov(cloud: &Sym, track: &Sym, d: [f32; 3]) -> Sym {
     out
 }
 
+/// `t` carried through a measured motion: the midpoint step the particles
+/// take, its noise through the motion Jacobians.
+pub(super) fn predicted(t: &Estimate, motion: Motion, sd: f32, sr: f32) -> Estimate {
+    let (d, r) = (motion.distance_m, motion.heading_change_rad);
+    let a = t.pose.theta + 0.5 * r;
+    let (s, c) = kernel::sin_cos(a);
+    let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
+    let p = congruent(&f, &t.cov);
+    // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
+    let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
+    let (vd, vr) = (sd * sd, sr * sr);
+    let q = [
+        c * c * vd + bdx * bdx * vr,
+        c * s * vd + bdx * bdy * vr,
+        bdx * vr,
+        s * s * vd + bdy * bdy * vr,
+        bdy * vr,
+        vr,
+    ];
+    let mut cov = p;
+    for (v, q) in cov.iter_mut().zip(&q) {
+        *v += *q;
+    }
+    let pose = Pose {
+        x: t.pose.x + d * c,
+        y: t.pose.y + d * s,
+        theta: kernel::wrap(t.pose.theta + r),
+    };
+    Estimate {
+        pose,
+        cov,
+        n_eff: t.n_eff,
+    }
+}
+
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// Whether the estimate is the refined one (the cloud is concentrated
     /// and the track agrees with it), rather than the cloud's moments.
@@ -431,40 +488,11 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
     }
 
-    /// Carries the track through a measured motion: the midpoint step the
-    /// particles take, its noise through the motion Jacobians.
+    /// Carries the track (and the probe, `filter::probe`) through a
+    /// measured motion.
     pub(super) fn predict_track(&mut self, motion: Motion, sd: f32, sr: f32) {
-        let Some(t) = self.track else { return };
-        let (d, r) = (motion.distance_m, motion.heading_change_rad);
-        let a = t.pose.theta + 0.5 * r;
-        let (s, c) = kernel::sin_cos(a);
-        let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
-        let p = congruent(&f, &t.cov);
-        // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
-        let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
-        let (vd, vr) = (sd * sd, sr * sr);
-        let q = [
-            c * c * vd + bdx * bdx * vr,
-            c * s * vd + bdx * bdy * vr,
-            bdx * vr,
-            s * s * vd + bdy * bdy * vr,
-            bdy * vr,
-            vr,
-        ];
-        let mut cov = p;
-        for (v, q) in cov.iter_mut().zip(&q) {
-            *v += *q;
-        }
-        let pose = Pose {
-            x: t.pose.x + d * c,
-            y: t.pose.y + d * s,
-            theta: kernel::wrap(t.pose.theta + r),
-        };
-        self.track = Some(Estimate {
-            pose,
-            cov,
-            n_eff: t.n_eff,
-        });
+        self.track = self.track.map(|t| predicted(&t, motion, sd, sr));
+        self.probe = self.probe.map(|(p, n)| (predicted(&p, motion, sd, sr), n));
     }
 
     /// Refines the estimate on the update's associated detections (see the
@@ -522,6 +550,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let Some(prior) = self.track else {
             // Start from the cloud, which holds this step's detections.
             self.track = Some(cloud);
+            self.drift = Drift::NONE;
             return;
         };
         let both = {
@@ -535,10 +564,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let apart = nees(&both, d);
         if apart.is_nan() || apart >= DISAGREE_NEES {
             if !self.track_fits_better(prior.pose, cloud.pose, assoc, map) {
-                self.track = Some(Estimate {
-                    cov: disagreement_cov(&cloud.cov, &prior.cov, d),
-                    ..cloud
-                });
+                self.restart_track(&cloud, &prior, d);
                 return;
             }
             // The cloud is stuck on a worse fit than the track (a tight
@@ -547,17 +573,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         } else if self.step_refuses_track(prior.pose, cloud.pose, assoc, map) {
             // The track's gate shuts out the detections that would correct
             // it, and no update would ever move it: it gives way.
-            self.track = Some(Estimate {
-                cov: disagreement_cov(&cloud.cov, &prior.cov, d),
-                ..cloud
-            });
+            self.restart_track(&cloud, &prior, d);
             return;
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
-            Some(t) if t.pose.is_finite() => Some(Estimate {
-                n_eff: cloud.n_eff,
-                ..t
-            }),
+            Some((t, pull)) if t.pose.is_finite() => {
+                self.drift.add(&pull, &prior.cov);
+                Some(Estimate {
+                    n_eff: cloud.n_eff,
+                    ..t
+                })
+            }
             // The step's detections disagree with the track: they do not
             // update it, and the track keeps its prediction.
             _ => Some(Estimate {
@@ -565,6 +591,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 ..prior
             }),
         };
+    }
+
+    /// Restarts the track at the cloud's mean, with the covariance of either
+    /// being right about it (`prior` as reported, see [`Drift`]; `d` is
+    /// track − cloud), and no evidence yet against it.
+    fn restart_track(&mut self, cloud: &Estimate, prior: &Estimate, d: [f32; 3]) {
+        self.track = Some(Estimate {
+            cov: disagreement_cov(&cloud.cov, &self.drift.widened(&prior.cov), d),
+            ..*cloud
+        });
+        self.drift = Drift::NONE;
     }
 
     /// Whether this update's detections (at least
@@ -605,7 +642,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return false;
         }
         let (_, gate) = self.bearing_gate();
-        2 * known_inside(track, assoc, gate).0 < assoc.len()
+        2 * known_inside::<A>(track, assoc, gate).0 < assoc.len()
             && self.fit(cloud, assoc, map) > self.fit(track, assoc, map) + TRACK_WINS_NATS
     }
 
@@ -620,7 +657,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let floor = self.config.outlier_floor();
         let class_floor = kernel::max(floor, -0.5 * GATE_SIGMAS_SQ);
         let ll = |z: f32, x: f32, y: f32| {
-            let e = wrap(z - bearing_from(p, x, y));
+            let e = wrap(z - bearing_from::<A>(p, x, y));
             -inv2var * e * e
         };
         let mut sum = 0.0f32;
@@ -664,7 +701,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // Worth a search when a detection is beyond the gate at the mean
         // or the squared innovations sum to more than their expectation
         // (one bearing variance each).
-        let (inside, sum) = known_inside(m, assoc, gate);
+        let (inside, sum) = known_inside::<A>(m, assoc, gate);
         let beyond = inside < assoc.len();
         let poor = sum > assoc.len() as f32 * var;
         if !(beyond || poor) {
@@ -684,7 +721,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 let Target::Known { x: lx, y: ly } = a.target else {
                     continue;
                 };
-                add_bearing(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
+                add_bearing::<A>(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
             }
             let step = mul_vec(&inverse(&info)?, g);
             x = Pose {
@@ -696,7 +733,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 break;
             }
         }
-        let polished = self.gauss_newton(
+        let (polished, _) = self.gauss_newton(
             Estimate {
                 pose: x,
                 cov: wide,
@@ -710,7 +747,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // mean: a cloud a kidnapping left behind fits nothing nearby, and
         // moving it to the least bad pose would only hold off the lost
         // test.
-        if 4 * known_inside(polished.pose, assoc, gate).0 < 3 * assoc.len() {
+        if 4 * known_inside::<A>(polished.pose, assoc, gate).0 < 3 * assoc.len() {
             return None;
         }
         let wins = LOCAL_WINS_NATS;
@@ -722,7 +759,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// found (`to`, with its one-update covariance): centred on its mean and
     /// widened, per axis, to [`LOCAL_SPREAD`] times its σ if narrower, so
     /// the particles, not the search's single update, settle the pose.
-    fn move_cloud(&mut self, cloud: &Estimate, to: &Estimate) {
+    pub(super) fn move_cloud(&mut self, cloud: &Estimate, to: &Estimate) {
         let scale = |have: f32, want: f32| {
             let (have, want) = (math::sqrt(have), LOCAL_SPREAD * math::sqrt(want));
             if have > 0.0 && want > have {
@@ -807,7 +844,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let half = self.config.fov_half_rad;
             let mut in_view = 0usize;
             for (b, l) in from.iter_mut().zip(map.iter()) {
-                *b = bearing_from(at, l.x, l.y);
+                *b = bearing_from::<A>(at, l.x, l.y);
                 if wrap(*b).abs() <= half {
                     in_view += 1;
                 }
@@ -856,7 +893,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         for (a, n) in assoc.iter().zip(&near) {
             match a.target {
                 Target::Known { x, y } => {
-                    let e = wrap(a.bearing - bearing_from(at, x, y));
+                    let e = wrap(a.bearing - bearing_from::<A>(at, x, y));
                     if e * e <= gate {
                         let g1 = kernel::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
@@ -920,15 +957,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         (var, gate)
     }
 
-    /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`; none
-    /// if fewer than half of the detections agree with the prior or the
-    /// information is degenerate.
-    fn gauss_newton<const L: usize>(
+    /// The Gauss–Newton (iterated EKF) update of `prior` on `assoc`, with
+    /// the matches' pull at the prior mean (see [`Drift`]); none if fewer
+    /// than half of the detections agree with the prior or the information
+    /// is degenerate.
+    pub(super) fn gauss_newton<const L: usize>(
         &self,
         prior: Estimate,
         assoc: &[Assoc],
         map: &Map<L>,
-    ) -> Option<Estimate> {
+    ) -> Option<(Estimate, Pull)> {
         let (var, gate) = self.bearing_gate();
         let m = prior.pose;
         let mut targets: Targets = heapless::Vec::new();
@@ -944,28 +982,47 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let inv_var = 1.0 / var;
         let mut x = m;
         let mut cov = prior.cov;
+        let mut pull = None;
         for _ in 0..ITERATIONS {
             let mut info = info0;
             if rematch && x != m {
                 self.match_targets(x, assoc, map, gate, &mut targets, &mut groups);
             }
             let mut g = mul_vec(&info0, diff(m, x));
+            let (mut sq, mut weight) = (0.0f32, 0.0f32);
             for &(lx, ly, z, w, _) in &targets {
-                add_bearing(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                sq += add_bearing::<A>(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                weight += w;
             }
             cov = inverse(&info)?;
             let step = mul_vec(&cov, g);
+            // At the prior mean the prior adds nothing to the gradient,
+            // `g = Hᵀ R⁻¹ ν`, and `cov` is `(P⁻¹ + Hᵀ R⁻¹ H)⁻¹`: by
+            // Woodbury, `νᵀ (H P Hᵀ + R)⁻¹ ν = νᵀ R⁻¹ ν − gᵀ cov g`.
+            pull.get_or_insert_with(|| {
+                let mut gain = info;
+                for (v, p) in gain.iter_mut().zip(&info0) {
+                    *v -= *p;
+                }
+                Pull {
+                    gradient: g,
+                    info: gain,
+                    nis: sq - ((g[0] * step[0] + g[1] * step[1]) + g[2] * step[2]),
+                    matches: weight,
+                }
+            });
             x = Pose {
                 x: x.x + step[0],
                 y: x.y + step[1],
                 theta: kernel::wrap(x.theta + step[2]),
             };
         }
-        Some(Estimate {
+        let estimate = Estimate {
             pose: x,
-            cov: observed_cov(&info0, &targets, &groups, x, var).unwrap_or(cov),
+            cov: observed_cov::<A>(&info0, &targets, &groups, x, var).unwrap_or(cov),
             n_eff: prior.n_eff,
-        })
+        };
+        Some((estimate, pull?))
     }
 }
 
@@ -989,7 +1046,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 /// detection counts as no information rather than negative. So the
 /// covariance is never tighter than the Gauss–Newton one. `None` if the
 /// information is not positive definite.
-fn observed_cov(
+fn observed_cov<A: Arith>(
     info0: &Sym,
     targets: &[Target5],
     groups: &[(u8, f32)],
@@ -1015,7 +1072,7 @@ fn observed_cov(
                 continue;
             }
             hs[k] = [dy / r2, -dx / r2, -1.0];
-            let e = wrap(z - (math::atan2(dy, dx) - x.theta));
+            let e = wrap(z - (A::atan2(dy, dx) - x.theta));
             es[k] = e;
             gs[k] = odds * kernel::exp_neg(-e * e * (0.5 * inv_var));
         }
@@ -1065,6 +1122,7 @@ fn observed_cov(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::filter::Float;
 
     #[test]
     #[allow(clippy::needless_range_loop)]
@@ -1193,7 +1251,7 @@ mod tests {
         let one = [(1u8, 0.0065f32)];
         // On its landmark it is almost surely right: nearly the full
         // information.
-        let exact = observed_cov(&info0, &at(0.0), &one, x, var).unwrap();
+        let exact = observed_cov::<Float>(&info0, &at(0.0), &one, x, var).unwrap();
         let h = [0.0, -0.1, -1.0];
         let mut full = info0;
         for (v, hh) in full.iter_mut().zip(&outer(h)) {
@@ -1213,15 +1271,15 @@ mod tests {
             let v = mul_vec(p, h);
             (h[0] * v[0] + h[1] * v[1]) + h[2] * v[2]
         };
-        let two = observed_cov(&info0, &at(0.07), &one, x, var).unwrap();
+        let two = observed_cov::<Float>(&info0, &at(0.07), &one, x, var).unwrap();
         assert!(along(&two) > 1.1 * along(&full), "{two:?} {full:?}");
-        let three = observed_cov(&info0, &at(0.105), &one, x, var).unwrap();
+        let three = observed_cov::<Float>(&info0, &at(0.105), &one, x, var).unwrap();
         assert!((along(&three) - along(&prior)).abs() < 1e-5, "{three:?}");
         // Two candidates for one detection at 1σ, equally good: less
         // certain than the Gauss–Newton information with their weights
         // says (which counts the association as known).
         let pair = [(10.0, 0.0, 0.035, 0.5, 1.0), (20.0, 0.0, 0.035, 0.5, 1.0)];
-        let both = observed_cov(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
+        let both = observed_cov::<Float>(&info0, &pair, &[(2u8, 1e-3)], x, var).unwrap();
         let g = kernel::exp_neg(-0.5);
         let w = g / (2.0 * g + 1e-3);
         let mut gn = info0;
