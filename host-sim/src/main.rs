@@ -121,7 +121,7 @@ enum TargetArg {
     /// The cross-compiled firmware for the Cortex-M0 (qemu-microbit:
     /// nRF51822, soft float, 16 KB RAM) in QEMU's microbit over its UART;
     /// its nodes take 16 detections a step (run with --max-detections 16)
-    /// and 160 particles (128 with --arith fixed).
+    /// and 144 particles (112 with --arith fixed).
     #[value(name = "qemu-m0")]
     QemuM0,
     /// A board on a serial port (--port), the same frames as qemu: the

@@ -22,10 +22,10 @@ use std::sync::OnceLock;
 
 /// The M0 float node's particle capacity (`PARTICLES` in the board's
 /// `src/main.rs`).
-const M0_PARTICLES: u32 = 160;
+const M0_PARTICLES: u32 = 144;
 
 /// The M0 fixed-point node's (`src/bin/qemu-microbit-fixed.rs`).
-const M0_FIXED_PARTICLES: u32 = 128;
+const M0_FIXED_PARTICLES: u32 = 112;
 
 /// The M0 board's detection capacity (its `firmware` feature
 /// `max-detections-16`; the nodes' `Hello` says so).
@@ -47,8 +47,8 @@ const M0_RAM_BYTES: u64 = 16 * 1024;
 /// What the nodes must leave free at their deepest (README.md's margin).
 const M0_RAM_MARGIN_BYTES: u64 = 1024;
 
-/// The deepest stack either node may reach (README.md: 7 644 B float,
-/// 8 412 B fixed measured, with 16 detections a step and the update's
+/// The deepest stack either node may reach (README.md: 7 868 B float,
+/// 8 660 B fixed measured, with 16 detections a step and the update's
 /// phases in frames of their own): a change that stacks them again fails
 /// here, not only when it outgrows the RAM.
 const M0_STACK_BUDGET_BYTES: u64 = 9 * 1024;
@@ -183,7 +183,7 @@ fn over_capacity_is_refused_with_the_capacity_named() {
         Err(e @ SimError::TooManyParticles { asked, capacity }) => {
             assert_eq!((asked, capacity), (M0_PARTICLES + 1, M0_PARTICLES));
             let msg = e.to_string();
-            assert!(msg.contains("161") && msg.contains("160"), "{msg}");
+            assert!(msg.contains("145") && msg.contains("144"), "{msg}");
         }
         Err(e) => panic!("refused for the wrong reason: {e}"),
         Ok(_) => panic!(

@@ -13,6 +13,6 @@
 
 /// Particle capacity of this build (the host's `--particles` may not exceed
 /// it; the node says so in its `Hello`). README.md: what 16 KB hold.
-pub const PARTICLES: usize = 160;
+pub const PARTICLES: usize = 144;
 
 qemu_microbit::node_main!(firmware::filter::Float, PARTICLES);

@@ -10,6 +10,6 @@
 
 /// Particle capacity of this build (README.md: what 16 KB hold; fewer
 /// than the float node's, its weighing pass's stack is deeper).
-pub const PARTICLES: usize = 128;
+pub const PARTICLES: usize = 112;
 
 qemu_microbit::node_main!(firmware::filter::Fixed, PARTICLES);
