@@ -428,6 +428,22 @@ mod tests {
     }
 
     #[test]
+    fn max_detections_keeps_the_first_of_the_reading() {
+        let mut all = World::new(&SimConfig::default());
+        let mut few = World::new(&SimConfig {
+            max_detections: 5,
+            ..SimConfig::default()
+        });
+        let (mut out, mut out5) = (Detections::new(), Detections::new());
+        let full = all.sense(&mut out);
+        let five = few.sense(&mut out5);
+        assert!(full.len() > 5, "{}", full.len());
+        assert_eq!(out5.len(), 5);
+        assert_eq!(five.len(), 5);
+        assert_eq!(&out5[..], &out[..5]);
+    }
+
+    #[test]
     fn class_confusion_changes_classes_at_the_given_rate() {
         let cfg = SimConfig {
             class_confusion: 0.3,
