@@ -78,6 +78,8 @@ struct SensorModel {
     correspondence: Correspondence,
     class_confusion: f32,
     outlier_rate: f32,
+    /// Most detections a reading holds (`--max-detections`).
+    max_detections: usize,
 }
 
 impl World {
@@ -101,6 +103,7 @@ impl World {
                 correspondence: cfg.correspondence,
                 class_confusion: cfg.class_confusion,
                 outlier_rate: cfg.outlier_rate,
+                max_detections: cfg.max_detections as usize,
             },
             noise: cfg.world,
             lag: (cfg.motor_model == MotorModel::Lag).then(|| {
@@ -283,8 +286,8 @@ impl World {
     }
 
     /// The bearing sensor's reading at the true pose: fills `out` (at most
-    /// its capacity, the first in id order) and returns records of what was
-    /// reported with the truth beside it.
+    /// `--max-detections` and its capacity, the first in id order) and
+    /// returns records of what was reported with the truth beside it.
     pub fn sense(&mut self, out: &mut Detections) -> Vec<DetectionRecord> {
         out.clear();
         let m = self.cfg;
@@ -334,7 +337,7 @@ impl World {
                 });
             }
         }
-        records.truncate(out.capacity());
+        records.truncate(m.max_detections.min(out.capacity()));
         for r in &records {
             // Cannot fail: truncated to the capacity above.
             let _ = out.push(Detection {
@@ -422,6 +425,22 @@ mod tests {
         let mut w = World::new(&one);
         assert_eq!(w.sense(&mut out).len(), 1);
         assert_eq!(out.len(), 1);
+    }
+
+    #[test]
+    fn max_detections_keeps_the_first_of_the_reading() {
+        let mut all = World::new(&SimConfig::default());
+        let mut few = World::new(&SimConfig {
+            max_detections: 5,
+            ..SimConfig::default()
+        });
+        let (mut out, mut out5) = (Detections::new(), Detections::new());
+        let full = all.sense(&mut out);
+        let five = few.sense(&mut out5);
+        assert!(full.len() > 5, "{}", full.len());
+        assert_eq!(out5.len(), 5);
+        assert_eq!(five.len(), 5);
+        assert_eq!(&out5[..], &out[..5]);
     }
 
     #[test]
