@@ -53,11 +53,10 @@ struct Thresholds {
     wrong_exceptions: &'static [(&'static str, f64)],
 }
 
-/// Issue 17's targets (see above). Not met yet on these seeds: camera-90-noisy
-/// (seed 7 settled about 2.5 m from the true pose with a tight cloud:
-/// 4.85 % of its steps confidently wrong, 88.5 % of converged steps inside
-/// the 99 % ellipse) and camera-120-noisy (93.1 %); the other four
-/// scenarios meet every target here.
+/// Issue 17's targets (see above). Not met yet on these seeds: camera-120
+/// (93.3 % of converged steps inside the 99 % ellipse: seed 2); the other
+/// five scenarios meet every target here (camera-90-noisy 96.6 %, though
+/// over seeds 1–200 and 1001–1200 it is the one below 95 %, 94.3 / 93.5 %).
 const TARGETS: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 0.95,
@@ -72,23 +71,22 @@ const TARGETS: Thresholds = Thresholds {
 /// of `firmware::app::drive`, the refined estimate of
 /// `firmware::filter::refine` with its match probabilities, a colour-only
 /// detection's outlier density from the view and the landmarks in it, the
-/// observed information of the match mixture as its covariance, its
-/// covariance on disagreement and its prediction kept through a step that
-/// disagrees with it, and the encoder model's motion noise): five scenarios
-/// 10 of 10 right by step 300; camera-90-noisy 9 of 10, its seed 7 settled
-/// about 2.5 m from the true pose with a tight cloud (4.85 % of its steps
-/// confidently wrong; 3.77 % before the colour outlier density of issue
-/// 17's phase 6, which over seeds 1001–1200 took the scenario from 0.98 to
-/// 0.86 %), no run off the map, at least 88.5 % of converged steps inside
-/// the ellipse (camera-90-noisy; camera-120-noisy 93.1 %). Seed 7 is the
-/// ten-seed sample's bad draw, and the floor holds it where it is.
+/// observed information of the match mixture as its covariance, a
+/// colour-only track that fits better keeping its pose, the reported
+/// covariance widened by the track's innovation window
+/// (`filter::refine::drift`), and the encoder model's motion noise): every
+/// scenario 10 of 10 right by step 300 (camera-90-noisy's seed 7, which
+/// settled 2.5 m off with a tight cloud before issue 17's phase 7, is
+/// right now), at most 0.22 % of steps confidently wrong (camera-90-noisy),
+/// no run off the map, at least 93.3 % of converged steps inside the
+/// ellipse (camera-120; camera-90-noisy 96.6 %).
 const FLOOR: Thresholds = Thresholds {
-    right_per_scenario: 0.9,
-    right_pooled: 59.0 / 60.0,
+    right_per_scenario: 1.0,
+    right_pooled: 1.0,
     confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.88,
-    wrong_exceptions: &[("camera-90-noisy", 0.05)],
+    consistent_min: 0.92,
+    wrong_exceptions: &[],
 };
 
 fn camera_stats() -> Vec<ScenarioStats> {
