@@ -555,11 +555,11 @@ const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 /// interpolated, by the bearing's) and `(dx, dy)` to the landmark (I16F16
 /// bits, under 2²⁸), in units of `(2π / 2¹⁶)²` (so `e16²` for a small
 /// innovation of `e16` 2⁻¹⁶ turns): no `atan2` and no division.
-/// `(dx, dy)` shifted so the larger is in `[2¹⁵, 2¹⁶)` ([`top_bit`]); the
+/// `(dx, dy)` shifted so the larger is in `[2¹⁵, 2¹⁶)` (`top_bit`); the
 /// cross and dot products with `u` (Q14, to
 /// under 2^14.5 after a shift by 16: `|d|` in `[2¹³, 2^14.5)`); and
 /// `sin e = cross / |d|` by one multiply with `1 / |d|` from a table over
-/// `|d|² >> 19` ([`RSQRT`], 1 025 entries). Error: `sin e` within 1.5
+/// `|d|² >> 19` (`RSQRT`, 1 025 entries). Error: `sin e` within 1.5
 /// units of 2⁻¹⁶ turns (0.14 mrad) plus 0.2 % of itself (the table's
 /// step; measured 0.13 %), `2 − sin² e` within 0.2 %; a landmark on the
 /// particle scores as behind (the cap). (The 13-step CORDIC this replaces
@@ -688,7 +688,7 @@ pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
     cordic::<CORDIC_STEPS>(dy, dx)
 }
 
-/// `atan2(y, x)` in radians (in `[-π, π)`) by a [`FINE_STEPS`]-step CORDIC
+/// `atan2(y, x)` in radians (in `[-π, π)`) by a `FINE_STEPS`-step CORDIC
 /// on the two `f32`s' mantissas, aligned to the larger exponent (27 bits:
 /// atan2 does not see a common scale): within 1 µrad of `atan2`, where a
 /// soft-float `atan2` costs the M0 about 2 300 instructions and this
