@@ -128,8 +128,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 mod tests {
     use crate::filter::{FilterConfig, ParticleFilter};
     use crate::hal::Detection;
-    use crate::map::{Bounds, Class, Landmark, Map};
-    use crate::math::{self, kernel};
+    use crate::math;
     use crate::model::Pose;
     use rand_core::SeedableRng;
 
@@ -140,13 +139,7 @@ mod tests {
         // pose half a metre off, where each bearing is about 1σ off: no
         // single update can tell, the cloud cannot diffuse, and the
         // track's Kalman gain moves it a few per cent in a hundred.
-        let mut map: Map<8> = Map::new(Bounds::square(40.0)).unwrap();
-        for i in 0..8u16 {
-            let a = f32::from(i) * 0.25 * math::PI;
-            let (s, c) = kernel::sin_cos(a);
-            map.push(Landmark::new(i, 15.0 * c, 15.0 * s, Class::Red))
-                .unwrap();
-        }
+        let map = crate::filter::tests::red_ring_of_eight();
         let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(11);
         let mut pf: ParticleFilter<500> = ParticleFilter::new(FilterConfig::default());
         let off = Pose {

@@ -1296,19 +1296,12 @@ mod tests {
     fn a_track_the_detections_refuse_gives_way_to_the_cloud() {
         use crate::filter::FilterConfig;
         use crate::hal::Detection;
-        use crate::map::{Bounds, Class, Landmark};
         use rand_core::SeedableRng;
         // Eight landmarks all round, seen exactly from the origin: the
         // cloud there, the track 12° off in heading with a covariance
         // (5° of heading) that agrees with the cloud's mean by NEES, so
         // every bearing lies beyond the track's 4σ gate.
-        let mut map: Map<8> = Map::new(Bounds::square(40.0)).unwrap();
-        for i in 0..8u16 {
-            let a = f32::from(i) * 0.25 * math::PI;
-            let (s, c) = kernel::sin_cos(a);
-            map.push(Landmark::new(i, 15.0 * c, 15.0 * s, Class::Red))
-                .unwrap();
-        }
+        let map = crate::filter::tests::red_ring_of_eight();
         let dets: heapless::Vec<Detection, 8> = map
             .iter()
             .map(|l| Detection::with_id(Pose::ORIGIN.bearing_to(l.x, l.y), l.class, l.id))

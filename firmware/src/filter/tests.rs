@@ -29,6 +29,20 @@ fn ring_map(n: u16, radius: f32) -> Map<64> {
     map
 }
 
+/// Eight red landmarks 15 m all round the origin (ids 0–7, every 45°) on a
+/// 40 m map: one colour, so only ids tell them apart; the refined track's
+/// tests (`refine.rs`, `probe.rs`) see it from the origin.
+pub(super) fn red_ring_of_eight() -> Map<8> {
+    let mut map = Map::new(Bounds::square(40.0)).unwrap();
+    for i in 0..8u16 {
+        let a = f32::from(i) * 0.25 * crate::math::PI;
+        let (s, c) = kernel::sin_cos(a);
+        map.push(Landmark::new(i, 15.0 * c, 15.0 * s, Class::Red))
+            .unwrap();
+    }
+    map
+}
+
 fn detections_from(map: &Map<64>, truth: Pose, with_id: bool) -> std::vec::Vec<Detection> {
     map.iter()
         .map(|l| {
