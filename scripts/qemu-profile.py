@@ -7,15 +7,19 @@ board binary run in QEMU (deterministic: it counts executed instructions).
         -monitor none -semihosting-config enable=on,target=native \\
         -icount shift=0 -serial null -d in_asm,exec,nochain \\
         -D /tmp/qemu-trace.log -kernel "$ELF"
-    scripts/qemu-profile.py "$ELF" /tmp/qemu-trace.log 15
+    scripts/qemu-profile.py "$ELF" /tmp/qemu-trace.log list   # the segments
+    scripts/qemu-profile.py "$ELF" /tmp/qemu-trace.log 130
 
-The log of the `bench` binary's whole run is about 0.8 GB. SEGMENT k is what
-ran after the k-th line the binary printed (each `hprintln!` enters
-`hstdout_fmt` once): for `bench`, 15 is the measured steps of 1000 particles
-x 1 detection, 17 those of 1000 x 40 (their `measure:` lines). Prints the
+The log of the `bench` binary's whole run is about 6 GB. SEGMENT k is what
+ran after the k-th write to semihosting stdout (each piece a `write!`
+formats enters `HostStream::write_str` once; a line is several), so the
+numbers move when the printing does: `list` prints every segment of more
+than 100 000 instructions. For `bench` (seven cases, rustc 1.95.0), 130 is
+the measured steps of 1000 particles x 1 detection (15.6 M instructions,
+after its warm-up, 125) and 154 those of 1000 x 40. Prints the
 instructions by function and by source line; a line inlined into
-`firmware/src/filter.rs` is charged to the filter.rs line it was inlined
-into, so a kernel's cost shows at its call site. Needs llvm-nm and
+`firmware/src/filter/` is charged to the innermost filter line it was
+inlined into, so a kernel's cost shows at its call site. Needs llvm-nm and
 llvm-symbolizer (Debian: llvm).
 """
 import collections
@@ -27,20 +31,27 @@ import sys
 def main():
     if len(sys.argv) != 4:
         sys.exit(__doc__)
-    elf, log, want = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    elf, log = sys.argv[1], sys.argv[2]
+    listing = sys.argv[3] == "list"
+    want = -1 if listing else int(sys.argv[3])
     nm = subprocess.check_output(["llvm-nm", elf], text=True)
-    marks = [l.split()[0] for l in nm.splitlines() if "hstdout_fmt" in l]
+    marks = [l.split()[0] for l in nm.splitlines() if "HostStream" in l and "write_str" in l]
     if not marks:
-        sys.exit(f"{elf}: no hstdout_fmt symbol to split the run at")
+        sys.exit(f"{elf}: no HostStream::write_str symbol to split the run at")
     mark = int(marks[0], 16)
     blocks, runs, seg, cur = {}, collections.Counter(), 0, None
+    sizes = collections.Counter()
     with open(log, errors="replace") as f:
         for line in f:
             if line.startswith("Trace "):  # -d exec: one line per block run
                 pc = int(re.search(r"\[[0-9a-f]+/([0-9a-f]+)/", line).group(1), 16)
                 seg += pc == mark
-                if seg == want:
+                if listing:
+                    sizes[seg] += len(blocks.get(pc, ()))
+                elif seg == want:
                     runs[pc] += 1
+                elif seg > want:
+                    break
             elif line.startswith("0x"):  # -d in_asm: one line per instruction
                 pc = int(line.split(":")[0], 16)
                 if cur is None:
@@ -49,6 +60,11 @@ def main():
                 blocks[cur].append(pc)
             else:  # "IN:" or the blank line ends a block
                 cur = None
+    if listing:
+        for k in sorted(sizes):
+            if sizes[k] > 100_000:
+                print(f"segment {k:5d}: {sizes[k]:12d} instructions")
+        return
     per_pc = collections.Counter()
     for start, n in runs.items():
         for pc in blocks.get(start, []):
@@ -71,7 +87,7 @@ def main():
     for pc, rec in zip(pcs, symbolize(True)):
         lines = rec.split("\n")
         locs = [lines[i] for i in range(1, len(lines), 2)]
-        pick = [l for l in locs if "src/filter.rs" in l] or locs or ["?"]
+        pick = [l for l in locs if "src/filter/" in l] or locs or ["?"]
         loc = re.sub(r":\d+$", "", re.sub(r"^.*/(firmware|library)/", r"\1/", pick[0]))
         by_line[loc] += per_pc[pc]
     print(f"segment {want}: {total} instructions")

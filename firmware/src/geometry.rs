@@ -154,10 +154,14 @@ pub struct FieldOfView {
 impl FieldOfView {
     /// The field of view of half-angle `half` (all round from `π` on).
     pub fn new(half: f32) -> Self {
+        let all_round = half >= math::PI;
         FieldOfView {
             half,
-            all_round: half >= math::PI,
-            cos_half: math::cos(half),
+            all_round,
+            // All round, the cosine is never read ([`Self::contains_direction`]
+            // answers first): `cos π`, without libm's `cos` (~1,250
+            // instructions on the Cortex-M4F, once an update).
+            cos_half: if all_round { -1.0 } else { math::cos(half) },
         }
     }
 

@@ -22,7 +22,7 @@ pub(super) mod arm_form;
 #[cfg_attr(not(target_arch = "arm"), path = "lanes/simd.rs")]
 pub(super) mod form;
 
-pub(super) use form::{moment_lanes, scaled_penalty, sweep_len};
+pub(super) use form::{moment_lanes, scaled_penalty, sweep_len, updated_log_weights};
 
 /// Particles per block of the weighing pass (its stack arrays).
 pub(super) const BLOCK: usize = 64;

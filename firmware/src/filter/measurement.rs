@@ -12,7 +12,7 @@
 
 use super::camera::CameraPass;
 use super::config::FilterConfig;
-use super::lanes::{self, lane_sum, max_of, sweep_len, BLOCK, LANES, MOMENTS};
+use super::lanes::{self, lane_sum, sweep_len, BLOCK, LANES, MOMENTS};
 use super::moments::{block_moments, Moments};
 use super::prune::{BlockBound, Levels};
 use super::{Arith, ParticleFilter, UpdateReport};
@@ -148,13 +148,9 @@ pub(super) fn weigh_block<const L: usize>(
     origin: Pose,
     track: Option<f32>,
 ) -> WeighedBlock {
-    let len = out.len();
+    let len = out.len().min(BLOCK);
     block_log_likelihoods(xs, ys, ts, pass, map, buf);
-    for k in 0..len {
-        let ll = finite_only(xs[k], ys[k], buf.ll[k]);
-        out[k] = ll.to_bits();
-        v[k] = ws[k] + ll;
-    }
+    let bmax = lanes::updated_log_weights((xs, ys), &buf.ll[..len], ws, out, &mut v[..len]);
     let mut sum = 0.0;
     if let Some(inv_d) = track {
         for k in 0..len {
@@ -165,7 +161,6 @@ pub(super) fn weigh_block<const L: usize>(
         t[len..len.next_multiple_of(LANES)].fill(0.0);
         sum = lane_sum(&t[..len.next_multiple_of(LANES)]);
     }
-    let bmax = max_of(&v[..len]);
     WeighedBlock {
         bmax,
         sums: block_moments(&v[..len], bmax, xs, ys, ts, &buf.c, &buf.s, origin),
@@ -221,9 +216,11 @@ pub(super) struct Pass {
     pub(super) other_class_ll: f32,
     /// Each detection's bearing unit vector `(cos z, sin z)` and target.
     pub(super) dets: Vec<(f32, f32, Target), MAX_DETECTIONS>,
-    /// A landmark behind the measured direction (`sin² e` past 1) always
-    /// scores the floor: `inv2var ≥ −floor`.
-    pub(super) behind_floors: bool,
+    /// `Some(√inv2var)` when a landmark behind the measured direction
+    /// (`sin² e` past 1) always scores the floor (`inv2var ≥ −floor`): the
+    /// known detections' unit vectors are then scaled by it (a square root
+    /// once a pass, not once a block).
+    pub(super) behind_floors: Option<f32>,
     /// The camera terms, when every detection is class-only.
     pub(super) camera: Option<CameraPass>,
     /// How class detections prune landmarks per block (`filter::prune`).
@@ -253,7 +250,8 @@ impl Pass {
             prune: Levels::new(inv2var, floor, other_class_ll, config.fov_half_rad),
             inv2var,
             floor,
-            behind_floors: floor > f32::NEG_INFINITY && inv2var >= -floor,
+            behind_floors: (floor > f32::NEG_INFINITY && inv2var >= -floor)
+                .then(|| math::sqrt(inv2var)),
             fov: FieldOfView::new(config.fov_half_rad),
             camera: if assoc.iter().all(|a| matches!(a.target, Target::Class(_))) {
                 CameraPass::new(
@@ -337,11 +335,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
         inv2var,
         neg_floor: -floor,
     };
-    let dir_scale = if pass.behind_floors {
-        math::sqrt(inv2var)
-    } else {
-        1.0
-    };
+    let dir_scale = pass.behind_floors.unwrap_or(1.0);
     let dets = &pass.dets;
     // Built at the block's first class detection (into `buf.bound`;
     // false: exhaustive).
@@ -371,7 +365,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     lx,
                     ly,
                 };
-                if !pass.behind_floors {
+                if pass.behind_floors.is_none() {
                     // The plain form (a very wide bearing σ): one at a time.
                     known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
                 } else if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {

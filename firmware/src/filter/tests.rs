@@ -652,6 +652,55 @@ fn the_prior_mass_follows_every_change_of_the_weights() {
 }
 
 #[test]
+fn both_weighing_loops_give_the_same_bits() {
+    // The board takes the block's largest updated log-weight in the loop
+    // that computes them, the host in a pass of its own: the same `v`, the
+    // same `ll` bits and the same maximum, particles out of the plane,
+    // NaNs, infinities and signed zeros included.
+    let mut r = rng(37);
+    let mut arrays = [[0.0f32; BLOCK]; 4];
+    for a in arrays.iter_mut() {
+        for v in a.iter_mut() {
+            *v = sampling::uniform_in(&mut r, -30.0, 0.0);
+        }
+    }
+    arrays[0][3] = f32::INFINITY; // out of the plane: `-inf`
+    arrays[1][9] = f32::NAN;
+    arrays[2][4] = f32::NAN; // a NaN likelihood is skipped by the maximum
+    arrays[2][8] = f32::NEG_INFINITY;
+    // The largest, `−0` then `+0` in one lane (`−0 + −0`, `+0 + +0`): the
+    // maximum keeps whichever its order of comparisons says.
+    (arrays[2][6], arrays[3][6]) = (-0.0, -0.0);
+    (arrays[2][10], arrays[3][10]) = (0.0, 0.0);
+    let [xs, ys, lls, ws] = &arrays;
+    for len in [1, 2, 5, 7, 30, 41, BLOCK] {
+        let (mut out_a, mut out_b) = ([0u32; BLOCK], [0u32; BLOCK]);
+        let (mut v_a, mut v_b) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        let lanes = (&xs[..len], &ys[..len]);
+        let ll = &lls[..len];
+        let a =
+            form::updated_log_weights(lanes, ll, &ws[..len], &mut out_a[..len], &mut v_a[..len]);
+        let b = arm_form::updated_log_weights(
+            lanes,
+            ll,
+            &ws[..len],
+            &mut out_b[..len],
+            &mut v_b[..len],
+        );
+        assert_eq!(a.to_bits(), b.to_bits(), "{len}: {a} vs {b}");
+        assert_eq!(a.to_bits(), max_of(&v_a[..len]).to_bits(), "{len}");
+        assert!(a.is_finite(), "{len}: {a}");
+        assert_eq!(out_a, out_b, "{len}");
+        if len > 3 {
+            assert_eq!(out_a[3], f32::NEG_INFINITY.to_bits(), "{len}");
+        }
+        for k in 0..len {
+            assert_eq!(v_a[k].to_bits(), v_b[k].to_bits(), "{len}: v[{k}]");
+        }
+    }
+}
+
+#[test]
 fn both_moment_loop_orders_give_the_same_bits() {
     // The board sums lane by lane, the host moment by moment: the trace of
     // a run must not depend on which.
@@ -754,14 +803,14 @@ fn grouped_sweeps_score_like_one_detection_at_a_time() {
         Lik::Robust(config.outlier_floor()),
         map.bounds(),
     );
-    assert!(fast.behind_floors);
+    assert!(fast.behind_floors.is_some());
     let mut plain = Pass::new(
         &config,
         &assoc,
         Lik::Robust(config.outlier_floor()),
         map.bounds(),
     );
-    plain.behind_floors = false;
+    plain.behind_floors = None;
     let mut r = rng(5);
     let n = 50;
     let xs: std::vec::Vec<f32> = (0..n)

@@ -3,6 +3,7 @@
 //! moments summed lane by lane with their sums in registers.
 
 use super::{BLOCK, LANES, MOMENTS};
+use crate::filter::measurement::finite_only;
 use crate::filter::moments::{moment_offsets, moment_weight, BlockParticles, MomentLanes};
 use crate::math::kernel;
 use crate::model::Pose;
@@ -24,6 +25,56 @@ pub fn scaled_penalty(ahead: bool, cross: f32, r2: f32, neg_floor: f32) -> f32 {
     } else {
         neg_floor
     }
+}
+
+/// The weighing pass's updated log-weights `v = w + ll` for the
+/// particles at `xs`, `ys` ([`finite_only`]'s `ll`, into `out` as bits)
+/// and their largest, in one loop: the maximum's compares ride along the
+/// loop that computes `v` (a scalar FPU gains nothing from a pass of its
+/// own, and its loads go). Four particles a trip, one to a lane, as
+/// [`super::max_of`] takes them: the same bits.
+#[inline(always)]
+pub fn updated_log_weights(
+    (xs, ys): (&[f32], &[f32]),
+    lls: &[f32],
+    ws: &[f32],
+    out: &mut [u32],
+    v: &mut [f32],
+) -> f32 {
+    let one = |x: &f32, y: &f32, ll: &f32, w: &f32, o: &mut u32, v: &mut f32| {
+        let ll = finite_only(*x, *y, *ll);
+        *o = ll.to_bits();
+        *v = *w + ll;
+        *v
+    };
+    let mut m = [f32::NEG_INFINITY; LANES];
+    let (mut xc, mut yc) = (xs.chunks_exact(LANES), ys.chunks_exact(LANES));
+    let (mut lc, mut wc) = (lls.chunks_exact(LANES), ws.chunks_exact(LANES));
+    let (mut oc, mut vc) = (out.chunks_exact_mut(LANES), v.chunks_exact_mut(LANES));
+    for (((((x, y), ll), w), o), v) in (&mut xc)
+        .zip(&mut yc)
+        .zip(&mut lc)
+        .zip(&mut wc)
+        .zip(&mut oc)
+        .zip(&mut vc)
+    {
+        for l in 0..LANES {
+            m[l] = kernel::max(one(&x[l], &y[l], &ll[l], &w[l], &mut o[l], &mut v[l]), m[l]);
+        }
+    }
+    let tail = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .zip(lc.remainder());
+    let tail = tail
+        .zip(wc.remainder())
+        .zip(oc.into_remainder())
+        .zip(vc.into_remainder());
+    for (l, (((((x, y), ll), w), o), v)) in tail.enumerate() {
+        m[l] = kernel::max(one(x, y, ll, w, o, v), m[l]);
+    }
+    kernel::max(kernel::max(m[0], m[1]), kernel::max(m[2], m[3]))
 }
 
 /// Particle `k`'s weight and offsets, one branch for all three offsets

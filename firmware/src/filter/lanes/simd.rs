@@ -3,6 +3,7 @@
 //! vectorises them.
 
 use super::{BLOCK, LANES};
+use crate::filter::measurement::finite_only;
 use crate::filter::moments::{moment_offsets, moment_weight, BlockParticles, MomentLanes};
 use crate::math::kernel;
 use crate::model::Pose;
@@ -25,6 +26,35 @@ pub fn sweep_len(n: usize) -> usize {
 #[inline(always)]
 pub fn scaled_penalty(ahead: bool, cross: f32, r2: f32, neg_floor: f32) -> f32 {
     kernel::min(cross * cross / kernel::keep_if(ahead, r2), neg_floor)
+}
+
+/// The weighing pass's updated log-weights `v = w + ll` for the
+/// particles at `xs`, `ys` ([`finite_only`]'s `ll`, into `out` as bits)
+/// and their largest: a loop, then the maximum in a pass of its own
+/// (both vectorise).
+#[inline(always)]
+pub fn updated_log_weights(
+    (xs, ys): (&[f32], &[f32]),
+    lls: &[f32],
+    ws: &[f32],
+    out: &mut [u32],
+    v: &mut [f32],
+) -> f32 {
+    let len = out.len().min(v.len()).min(BLOCK);
+    let (xs, ys, lls, ws, out, v) = (
+        &xs[..len],
+        &ys[..len],
+        &lls[..len],
+        &ws[..len],
+        &mut out[..len],
+        &mut v[..len],
+    );
+    for k in 0..len {
+        let ll = finite_only(xs[k], ys[k], lls[k]);
+        out[k] = ll.to_bits();
+        v[k] = ws[k] + ll;
+    }
+    super::max_of(v)
 }
 
 /// Particle `k`'s weight and offsets, masked (branch-free).
