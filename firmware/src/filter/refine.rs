@@ -336,15 +336,27 @@ fn add_bearing<A: Arith>(
     if r2.is_nan() || r2 <= 0.0 {
         return 0.0;
     }
-    let h = [dy / r2, -dx / r2, -1.0];
+    let (h0, h1) = (dy / r2, -dx / r2);
     let e = wrap(z - bearing_from::<A>(x, l.0, l.1));
-    for (v, hh) in info.iter_mut().zip(&outer(h)) {
-        *v += *hh * wv;
-    }
-    for (gi, hi) in g.iter_mut().zip(&h) {
-        *gi += *hi * e * wv;
-    }
+    add_jacobian_outer(info, h0, h1, wv);
+    // `h · e · wv`, the `−1`'s product a negation (exact).
+    g[0] += h0 * e * wv;
+    g[1] += h1 * e * wv;
+    g[2] -= e * wv;
     e * e * wv
+}
+
+/// `info += s · h hᵀ` for a bearing's Jacobian `h = [h0, h1, −1]`, with
+/// the bits of `outer(h)` scaled by `s` ([`outer`]): the products with
+/// the `−1` are negations and `s` itself (exact), so five soft-float
+/// multiplies fewer on the Cortex-M0.
+fn add_jacobian_outer(info: &mut Sym, h0: f32, h1: f32, s: f32) {
+    info[0] += h0 * h0 * s;
+    info[1] += h0 * h1 * s;
+    info[2] -= h0 * s;
+    info[3] += h1 * h1 * s;
+    info[4] -= h1 * s;
+    info[5] += s;
 }
 
 /// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
@@ -1065,12 +1077,14 @@ fn observed_cov<A: Arith>(
         let mut hs = [[0.0f32; 3]; 3];
         let mut es = [0.0f32; 3];
         let mut gs = [0.0f32; 3];
+        let mut live = [false; 3];
         for (k, &(lx, ly, z, _, odds)) in cands.iter().enumerate() {
             let (dx, dy) = (lx - x.x, ly - x.y);
             let r2 = dx * dx + dy * dy;
             if r2.is_nan() || r2 <= 0.0 {
                 continue;
             }
+            live[k] = true;
             hs[k] = [dy / r2, -dx / r2, -1.0];
             let e = wrap(z - (A::atan2(dy, dx) - x.theta));
             es[k] = e;
@@ -1083,33 +1097,37 @@ fn observed_cov<A: Arith>(
         // Mᵢ = Σₖ aₖ hₖhₖᵀ + (Σₖ bₖhₖ)(Σₖ bₖhₖ)ᵀ = [h] A [h]ᵀ with
         // A = diag(a) + b bᵀ, positive semi-definite iff every principal
         // minor is non-negative.
+        //
+        // Only the `n` candidates' slots are computed, and only the live
+        // ones (a landmark off `x`) summed: an empty slot's terms are
+        // zeros (its `w` is 0), which [`semi_definite`] and the `+ 0`
+        // below account for exactly, so the bits are those of the
+        // three-slot sums at a third of the soft-float work of a known id
+        // (one candidate) on the Cortex-M0.
         let mut a = [0.0f32; 3];
         let mut b = [0.0f32; 3];
-        for k in 0..3 {
+        for k in 0..n {
             let w = gs[k] / total;
             a[k] = w * inv_var * (1.0 - es[k] * es[k] * inv_var);
             b[k] = w * es[k] * inv_var;
         }
-        let (b2, pairs) = (
-            [b[0] * b[0], b[1] * b[1], b[2] * b[2]],
-            [(0, 1), (0, 2), (1, 2)],
-        );
-        let ones = (0..3).all(|k| a[k] + b2[k] >= 0.0);
-        let twos = pairs
-            .iter()
-            .all(|&(k, l)| a[k] * a[l] + a[k] * b2[l] + a[l] * b2[k] >= 0.0);
-        let three =
-            a[0] * a[1] * a[2] + b2[0] * a[1] * a[2] + b2[1] * a[0] * a[2] + b2[2] * a[0] * a[1];
-        if !(ones && twos && three >= 0.0) {
+        if !semi_definite(&a, &b, n, inv_var) {
             continue;
         }
         let mut s = [0.0f32; 3];
-        for k in 0..3 {
+        for k in (0..n).filter(|&k| live[k]) {
             for (si, hi) in s.iter_mut().zip(&hs[k]) {
                 *si += b[k] * *hi;
             }
-            for (v, p) in info.iter_mut().zip(&outer(hs[k])) {
-                *v += a[k] * *p;
+            add_jacobian_outer(&mut info, hs[k][0], hs[k][1], a[k]);
+        }
+        if live.iter().any(|l| !l) {
+            // An empty slot's `a · hhᵀ` is `+0` (or `−0` if `inv_var`
+            // were negative): `−0` entries become `+0` as the sums make
+            // them.
+            let zero = 0.0 * inv_var;
+            for v in info.iter_mut() {
+                *v += zero * 0.0;
             }
         }
         for (v, p) in info.iter_mut().zip(&outer(s)) {
@@ -1117,6 +1135,30 @@ fn observed_cov<A: Arith>(
         }
     }
     inverse(&info)
+}
+
+/// Whether `A = diag(a) + b bᵀ` ([`observed_cov`]) is positive
+/// semi-definite, every principal minor non-negative, with slots `n..3`
+/// empty (`a`, `b` zero there, as `w = 0` makes them). With one candidate
+/// (a known id) the minors that involve an empty slot are `±0` where
+/// `a₀` and `b₀²` are finite and NaN where not, so the test is
+/// `a₀ + b₀² ≥ 0` with both finite; an infinite or NaN `inv_var` makes an
+/// empty slot's `a` NaN: no. More candidates: all the minors.
+fn semi_definite(a: &[f32; 3], b: &[f32; 3], n: usize, inv_var: f32) -> bool {
+    if n < 3 && !inv_var.is_finite() {
+        return false;
+    }
+    let b2 = [b[0] * b[0], b[1] * b[1], b[2] * b[2]];
+    if n <= 1 {
+        return a[0].is_finite() && b2[0].is_finite() && a[0] + b2[0] >= 0.0;
+    }
+    let ones = (0..3).all(|k| a[k] + b2[k] >= 0.0);
+    let twos = [(0, 1), (0, 2), (1, 2)]
+        .iter()
+        .all(|&(k, l)| a[k] * a[l] + a[k] * b2[l] + a[l] * b2[k] >= 0.0);
+    let three =
+        a[0] * a[1] * a[2] + b2[0] * a[1] * a[2] + b2[1] * a[0] * a[2] + b2[2] * a[0] * a[1];
+    ones && twos && three >= 0.0
 }
 
 #[cfg(test)]
