@@ -144,6 +144,9 @@ pub struct FixedPass {
     k: u32,
     s1: u32,
     s2: u32,
+    /// `sq` below this (2¹⁶, or 0 where `s1 + s2 ≥ 32`) scores
+    /// `(sq · k) >> (s1 + s2)`: one compare in the kernel for two.
+    exact_below: u32,
 }
 
 impl FixedPass {
@@ -212,6 +215,7 @@ impl FixedPass {
             k: kf.min(65_535.0) as u32,
             s1,
             s2,
+            exact_below: if s1 + s2 < 32 { 1 << 16 } else { 0 },
         }
     }
 
@@ -225,7 +229,7 @@ impl FixedPass {
         let shift = self.s1 + self.s2;
         if sq >= self.lim {
             self.cap
-        } else if sq < 1 << 16 && shift < 32 {
+        } else if sq < self.exact_below {
             ((sq * self.k) >> shift) as i32
         } else if self.s1 <= 8 {
             (((sq >> self.s1) * self.k) >> self.s2) as i32
@@ -567,12 +571,21 @@ const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 /// detection.)
 #[inline(always)]
 pub fn innovation_sq16((c, s): (i32, i32), dx: i32, dy: i32) -> u32 {
-    let bits = top_bit(dx.unsigned_abs() | dy.unsigned_abs()) as i32;
-    let (dx, dy) = if bits > 16 {
-        (dx >> (bits - 16), dy >> (bits - 16))
+    let m = dx.unsigned_abs() | dy.unsigned_abs();
+    let t = m >> 16;
+    let (dx, dy) = if t.wrapping_sub(1) < 255 {
+        // The usual case, a landmark 1 to 256 m off (bits 17 to 24): the
+        // shift down is the top byte's bit count, `top_bit(m) − 16`.
+        let down = u32::from(BITS[(t & 0xFF) as usize]);
+        (dx >> down, dy >> down)
     } else {
-        let up = (16 - bits).min(31) as u32;
-        (dx << up, dy << up)
+        let bits = top_bit(m) as i32;
+        if bits > 16 {
+            (dx >> (bits - 16), dy >> (bits - 16))
+        } else {
+            let up = (16 - bits).min(31) as u32;
+            (dx << up, dy << up)
+        }
     };
     // Each product under 2³⁰, so neither sum overflows.
     let fine = c * dy - s * dx;
@@ -605,7 +618,8 @@ fn top_bit(m: u32) -> u32 {
         t >>= 8;
         b += 8;
     }
-    b + u32::from(BITS[t as usize])
+    // `t < 2⁸` here; the mask says so to the bounds check.
+    b + u32::from(BITS[(t & 0xFF) as usize])
 }
 
 /// `BITS[i]`: the number of bits of `i`.

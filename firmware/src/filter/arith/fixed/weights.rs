@@ -195,11 +195,30 @@ pub(super) fn block_moments(
     (bmax, out)
 }
 
+/// `a · b` in 64 bits from four 16 × 16-bit products: the Cortex-M0 has
+/// no 32 × 32 → 64-bit multiply, and a `u64` product is a call to
+/// `__aeabi_lmul` (64 × 64 bits, ~40 instructions).
+#[inline(always)]
+fn wide_mul(a: u32, b: u32) -> u64 {
+    let (a0, a1) = (a & 0xFFFF, a >> 16);
+    let (b0, b1) = (b & 0xFFFF, b >> 16);
+    let mid = u64::from(a0 * b1) + u64::from(a1 * b0);
+    u64::from(a0 * b0) + (mid << 16) + (u64::from(a1 * b1) << 32)
+}
+
+/// `(v · m) >> shift` of the exact 64-bit product (`shift < 64`), as
+/// `(i64::from(v) * i64::from(m)) >> shift` gives it, by [`wide_mul`].
+#[inline(always)]
+fn mul_shr(v: i32, m: u32, shift: u32) -> i64 {
+    let mag = wide_mul(v.unsigned_abs(), m) as i64;
+    (if v < 0 { mag.wrapping_neg() } else { mag }) >> shift
+}
+
 /// `β` as `m · 2^−shift` (`m` the 24-bit significand): `β · ll` in one
-/// 64-bit multiply and a shift.
+/// 64-bit product ([`mul_shr`]) and a shift.
 #[derive(Clone, Copy)]
 struct Beta {
-    m: i64,
+    m: u32,
     shift: u32,
 }
 
@@ -211,7 +230,7 @@ impl Beta {
         }
         let b = beta.min(1.0).to_bits();
         let e = ((b >> 23) & 0xFF) as i32 - 127;
-        let m = i64::from((b & 0x7F_FFFF) | 0x80_0000);
+        let m = (b & 0x7F_FFFF) | 0x80_0000;
         // Subnormals are below any log-likelihood's last place.
         if e < -126 {
             return None;
@@ -228,12 +247,7 @@ impl Beta {
         if ll == NONE {
             return NONE;
         }
-        let p = i64::from(ll) * self.m;
-        if self.shift >= 63 {
-            (p >> 63) as i32
-        } else {
-            (p >> self.shift) as i32
-        }
+        mul_shr(ll, self.m, self.shift.min(63)) as i32
     }
 }
 
@@ -285,15 +299,15 @@ pub(super) fn linear_mass(logw: &[i32]) -> f32 {
 /// `Σ exp(ws + ll / D)` for `inv_d = 1 / D` (the weighing pass's
 /// likelihood average; `ws ≤ 0`, `ll ≤ 0`).
 pub(super) fn track_sum(ws: &[i32], ll: &[u32], inv_d: f32) -> f32 {
-    // 1/D in Q32 (D ≥ 2 here); ll / D by one 64-bit multiply.
-    let r = (inv_d.min(0.5) * 4_294_967_296.0) as i64;
+    // 1/D in Q32 (D ≥ 2 here: ≤ 2³¹); ll / D by one 64-bit product.
+    let r = (inv_d.min(0.5) * 4_294_967_296.0) as u32;
     let mut s = 0u64;
     for (w, l) in ws.iter().zip(ll) {
         let l = *l as i32;
         let v = if l == NONE {
             NONE
         } else {
-            add(*w, ((i64::from(l) * r) >> 32) as i32)
+            add(*w, mul_shr(l, r, 32) as i32)
         };
         s += u64::from(weight_q30(v, 0));
     }
@@ -341,7 +355,9 @@ pub(super) fn linear_weights(logw: &mut [i32]) {
 /// Counts for pointer-based schemes over integer weights: pointer `k` of
 /// `n_out` (in `[0, total)`, increasing) selects the particle whose
 /// cumulative-weight interval contains it (the float scheme's merge, on
-/// `u64` sums).
+/// `u64` sums). `pointer` is called once for each `k`, in order (so the
+/// strides add up rather than multiply: a `u64` product is a library call
+/// on the Cortex-M0).
 fn counts_from_pointers(
     w: &[i32],
     n_out: usize,
@@ -391,13 +407,20 @@ pub(super) fn replication_counts<R: Rng + ?Sized>(
     match scheme {
         Resampler::Systematic => {
             let step = total / m;
-            let off = (u16_of(rng) * step) >> 16;
-            counts_from_pointers(w, n_out, counts, |k| off + k as u64 * step);
+            let mut next = (u16_of(rng) * step) >> 16;
+            counts_from_pointers(w, n_out, counts, |_| {
+                let u = next;
+                next += step;
+                u
+            });
         }
         Resampler::Stratified => {
             let step = total / m;
-            counts_from_pointers(w, n_out, counts, |k| {
-                k as u64 * step + ((u16_of(rng) * step) >> 16)
+            let mut base = 0u64;
+            counts_from_pointers(w, n_out, counts, |_| {
+                let u = base + ((u16_of(rng) * step) >> 16);
+                base += step;
+                u
             });
         }
         Resampler::Multinomial => {
