@@ -397,7 +397,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 // a change to this term must keep); `None`: all of them.
                 let lms = map.landmarks();
                 if let Some(b) = bound.as_ref() {
-                    b.candidates(b.direction(cz, sz), class, map, &pass.prune, &mut cands);
+                    b.candidates(b.direction(cz, sz), class, &pass.prune, &mut cands);
                 }
                 let n = if bound.is_some() {
                     cands.len()

@@ -186,16 +186,6 @@ struct Bound {
 }
 
 impl Bound {
-    /// Nothing ([`BlockBound::UNBUILT`]'s entries).
-    const ZERO: Bound = Bound {
-        dx: 0.0,
-        dy: 0.0,
-        same: 0.0,
-        other: 0.0,
-        cos_t: 0.0,
-        sin_t: 0.0,
-    };
-
     const KEEP: Bound = Bound {
         dx: 0.0,
         dy: 0.0,
@@ -206,16 +196,25 @@ impl Bound {
     };
 }
 
-/// One block's bound: per landmark (in map order) the direction from the
-/// block's centre and the cosine thresholds of the two levels.
+/// One block's bound: per landmark the direction from the block's centre,
+/// the cosine thresholds of the two levels and the dominance angles, in
+/// lanes of their own (structure of arrays) and grouped by class, so a
+/// detection's candidate scan ([`BlockBound::candidates`]) reads its
+/// class's entries as contiguous runs.
 pub(super) struct BlockBound<const L: usize> {
     /// `(cos, sin)` of the block's centre heading.
     heading: (f32, f32),
-    lms: [Bound; L],
-    /// The landmarks' indices grouped by class, each group in map order
-    /// (a class detection without confusion visits its own group only).
+    /// [`Bound`]'s fields, by slot: the landmarks grouped by class, each
+    /// group in map order (`order` gives a slot's map index).
+    dx: [f32; L],
+    dy: [f32; L],
+    same: [f32; L],
+    other: [f32; L],
+    cos_t: [f32; L],
+    sin_t: [f32; L],
+    /// Each slot's landmark (its index in the map).
     order: [u16; L],
-    /// Where each class's group starts in `order` (and the end).
+    /// Where each class's group of slots starts (and the end).
     start: [u16; Class::COUNT + 1],
 }
 
@@ -228,7 +227,12 @@ impl<const L: usize> BlockBound<L> {
     /// costs no `.rodata` (`build` writes every entry it reads).
     pub(super) const UNBUILT: Self = BlockBound {
         heading: (0.0, 0.0),
-        lms: [Bound::ZERO; L],
+        dx: [0.0; L],
+        dy: [0.0; L],
+        same: [0.0; L],
+        other: [0.0; L],
+        cos_t: [0.0; L],
+        sin_t: [0.0; L],
         order: [0; L],
         start: [0; Class::COUNT + 1],
     };
@@ -330,15 +334,22 @@ impl<const L: usize> BlockBound<L> {
             }
         };
         let (below_same, below_other) = (below(levels.same), below(levels.other));
-        // Every entry a fresh bound would hold, field by field: one bound,
-        // written where it lives.
+        // Written where it lives, slot by slot: the slots of the map's
+        // landmarks, all a scan reads.
         let out = self;
         out.heading = heading;
-        for b in out.lms.iter_mut().skip(map.len()) {
-            *b = Bound::KEEP;
-        }
-        out.order = [0; L];
+        // Counting sort by class, stable (each group in map order): the
+        // groups' starts first, then each landmark's slot as it comes.
         out.start = [0; Class::COUNT + 1];
+        for lm in map.iter().take(L) {
+            if let Some(n) = out.start.get_mut(usize::from(lm.class.code()) + 1) {
+                *n += 1;
+            }
+        }
+        for c in 0..Class::COUNT {
+            out.start[c + 1] += out.start[c];
+        }
+        let mut next = out.start;
         let mut any = false;
         for (j, lm) in map.iter().enumerate().take(L) {
             // A level that is always below the floor needs no geometry.
@@ -383,24 +394,19 @@ impl<const L: usize> BlockBound<L> {
                 }
             }
             any |= bound.same > f32::NEG_INFINITY || bound.other > f32::NEG_INFINITY;
-            out.lms[j] = bound;
-        }
-        // Counting sort by class, stable: each group in map order.
-        for lm in map.iter().take(L) {
-            if let Some(n) = out.start.get_mut(usize::from(lm.class.code()) + 1) {
-                *n += 1;
-            }
-        }
-        for c in 0..Class::COUNT {
-            out.start[c + 1] += out.start[c];
-        }
-        let mut next = out.start;
-        for (j, lm) in map.iter().enumerate().take(L) {
-            if let Some(n) = next.get_mut(usize::from(lm.class.code())) {
-                if let Some(o) = out.order.get_mut(usize::from(*n)) {
-                    *o = j as u16;
-                }
-                *n += 1;
+            let Some(n) = next.get_mut(usize::from(lm.class.code())) else {
+                continue;
+            };
+            let k = usize::from(*n);
+            *n += 1;
+            if k < L {
+                out.order[k] = j as u16;
+                out.dx[k] = bound.dx;
+                out.dy[k] = bound.dy;
+                out.same[k] = bound.same;
+                out.other[k] = bound.other;
+                out.cos_t[k] = bound.cos_t;
+                out.sin_t[k] = bound.sin_t;
             }
         }
         any
@@ -419,10 +425,11 @@ impl<const L: usize> BlockBound<L> {
     /// `same`: it has the detection's class.
     #[cfg(test)]
     pub(super) fn keeps(&self, j: usize, m: (f32, f32), same: bool) -> bool {
-        match self.lms.get(j) {
-            Some(b) => {
-                let thr = if same { b.same } else { b.other };
-                let dot = m.0 * b.dx + m.1 * b.dy;
+        let n = usize::from(self.start[Class::COUNT]);
+        match self.order[..n].iter().position(|&o| usize::from(o) == j) {
+            Some(k) => {
+                let thr = if same { self.same[k] } else { self.other[k] };
+                let dot = m.0 * self.dx[k] + m.1 * self.dy[k];
                 dot >= thr || dot.is_nan()
             }
             None => true,
@@ -438,63 +445,51 @@ impl<const L: usize> BlockBound<L> {
     /// from the same angular bound (sines and cosines of the centre's
     /// angle `θ` to the landmark, `θ ± T`), with a slack of 1e-4 on every
     /// sine, far above the f32 rounding of the per-particle terms.
+    ///
+    /// The keep test runs over a class's slots as one contiguous run (the
+    /// thresholds of its level), so the few landmarks it keeps are the
+    /// only ones the rest of the bound looks at.
     pub(super) fn candidates(
         &self,
         m: (f32, f32),
         class: Class,
-        map: &Map<L>,
         levels: &Levels,
         out: &mut Vec<u16, L>,
     ) {
         out.clear();
-        // Each kept landmark's upper bound on its term, by position in `out`.
-        let mut upper: Vec<f32, L> = Vec::new();
-        let other_on = levels.other_class_ll > f32::NEG_INFINITY;
-        let mut floor_b = f32::NEG_INFINITY;
-        let lms = map.landmarks();
-        // Landmark `j`, of the detection's class (`same`) or not, whose
-        // class term is `class_ll`.
-        let mut visit = |j: usize, same: bool, class_ll: f32| {
-            let Some(b) = self.lms.get(j) else { return };
-            let c = m.0 * b.dx + m.1 * b.dy;
-            if c < if same { b.same } else { b.other } {
-                return;
-            }
-            let mut u = class_ll;
-            if levels.dominance && b.cos_t > 0.0 && c > 0.0 {
-                let sn = math::abs(m.0 * b.dy - m.1 * b.dx);
-                // |e| ≥ θ − T: the term at most `u`.
-                let s_lo = sn * b.cos_t - c * b.sin_t - DOM_SLACK;
-                if s_lo > 0.0 {
-                    u = class_ll - levels.inv2var * (s_lo * s_lo);
-                }
-                // |e| ≤ θ + T < π/2: the term at least `l`.
-                if c * b.cos_t - sn * b.sin_t > DOM_SLACK {
-                    let s_hi = sn + c * b.sin_t + DOM_SLACK;
-                    let l = class_ll - levels.inv2var * (s_hi * s_hi * (1.0 + DOM_SLACK));
-                    floor_b = if l > floor_b { l } else { floor_b };
-                }
-            }
-            // Cannot overflow: at most one entry a landmark, `L` of them.
-            let _ = upper.push(u);
-            let _ = out.push(j as u16);
+        let mut kept = Kept {
+            out,
+            upper: Vec::new(),
+            floor_b: f32::NEG_INFINITY,
         };
-        if other_on {
-            // Under confusion every landmark may match, in map order.
-            for (j, lm) in lms.iter().enumerate().take(L) {
-                let same = lm.class == class;
-                let class_ll = if same { 0.0 } else { levels.other_class_ll };
-                visit(j, same, class_ll);
+        let own = usize::from(class.code());
+        if levels.other_class_ll > f32::NEG_INFINITY {
+            // Under confusion every landmark may match: every group, then
+            // the kept ones back into map order (an insertion sort: a
+            // handful of them once the block is tight).
+            for c in 0..Class::COUNT {
+                self.scan_group(c, c == own, m, levels, &mut kept);
+            }
+            let Kept { out, upper, .. } = &mut kept;
+            for i in 1..out.len() {
+                let mut k = i;
+                while k > 0 && out[k - 1] > out[k] {
+                    out.swap(k - 1, k);
+                    upper.swap(k - 1, k);
+                    k -= 1;
+                }
             }
         } else {
-            // Only the detection's own class, in map order.
-            let c = usize::from(class.code());
-            let (a, b) = (self.start[c], self.start[c + 1]);
-            let group = self.order.get(usize::from(a)..usize::from(b));
-            for &j in group.unwrap_or(&[]) {
-                visit(usize::from(j), true, 0.0);
-            }
+            // Only the detection's own class.
+            self.scan_group(own, true, m, levels, &mut kept);
         }
+        // By reference: `upper` is `L` floats, not to be moved.
+        let Kept {
+            out,
+            upper,
+            floor_b,
+        } = &mut kept;
+        let floor_b = *floor_b;
         if floor_b > f32::NEG_INFINITY {
             let mut k = 0;
             out.retain(|_| {
@@ -505,6 +500,62 @@ impl<const L: usize> BlockBound<L> {
             });
         }
     }
+
+    /// [`Self::candidates`]' scan of class `c`'s slots (`same`: the
+    /// detection's class) into `kept`, in slot order (map order within the
+    /// class): the keep test, one contiguous run of the level's
+    /// thresholds, then the dominance bounds of the few it keeps.
+    #[inline(always)]
+    fn scan_group(
+        &self,
+        c: usize,
+        same: bool,
+        m: (f32, f32),
+        levels: &Levels,
+        kept: &mut Kept<'_, L>,
+    ) {
+        let (a, b) = (usize::from(self.start[c]), usize::from(self.start[c + 1]));
+        let (a, b) = (a.min(b).min(L), b.min(L));
+        let thr = if same { &self.same } else { &self.other };
+        let (dx, dy, thr) = (&self.dx[a..b], &self.dy[a..b], &thr[a..b]);
+        let (cos_t, sin_t, order) = (&self.cos_t[a..b], &self.sin_t[a..b], &self.order[a..b]);
+        let class_ll = if same { 0.0 } else { levels.other_class_ll };
+        for (i, ((&dx, &dy), &t)) in dx.iter().zip(dy).zip(thr).enumerate() {
+            let c = m.0 * dx + m.1 * dy;
+            // NaN is kept.
+            if c < t {
+                continue;
+            }
+            let mut u = class_ll;
+            let (cos_t, sin_t) = (cos_t[i], sin_t[i]);
+            if levels.dominance && cos_t > 0.0 && c > 0.0 {
+                let sn = math::abs(m.0 * dy - m.1 * dx);
+                // |e| ≥ θ − T: the term at most `u`.
+                let s_lo = sn * cos_t - c * sin_t - DOM_SLACK;
+                if s_lo > 0.0 {
+                    u = class_ll - levels.inv2var * (s_lo * s_lo);
+                }
+                // |e| ≤ θ + T < π/2: the term at least `l`.
+                if c * cos_t - sn * sin_t > DOM_SLACK {
+                    let s_hi = sn + c * sin_t + DOM_SLACK;
+                    let l = class_ll - levels.inv2var * (s_hi * s_hi * (1.0 + DOM_SLACK));
+                    kept.floor_b = if l > kept.floor_b { l } else { kept.floor_b };
+                }
+            }
+            // Cannot overflow: at most one entry a landmark, `L` of them.
+            let _ = kept.upper.push(u);
+            let _ = kept.out.push(order[i]);
+        }
+    }
+}
+
+/// What [`BlockBound::candidates`] has kept so far: the landmarks, each
+/// one's upper bound on its term (by position in `out`), and the largest
+/// lower bound of any (`-inf`: none).
+struct Kept<'a, const L: usize> {
+    out: &'a mut Vec<u16, L>,
+    upper: Vec<f32, L>,
+    floor_b: f32,
 }
 
 #[cfg(test)]
