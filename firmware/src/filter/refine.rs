@@ -578,7 +578,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some((t, pull)) if t.pose.is_finite() => {
-                self.drift.add(&pull, &prior.cov);
+                let limit = if self.class_only {
+                    drift::DRIFT_LIMIT_COLOURS
+                } else {
+                    drift::DRIFT_LIMIT
+                };
+                self.drift.add(&pull, &prior.cov, limit);
                 Some(Estimate {
                     n_eff: cloud.n_eff,
                     ..t

@@ -50,8 +50,18 @@ use super::{congruent, full, inverse, mul_vec, nees, outer, Sym};
 pub const DRIFT_WINDOW: f32 = 150.0;
 
 /// The χ² (3 degrees of freedom) the window's pull must exceed before its
-/// offset is reported: the 99 % point.
+/// offset is reported, for a track updated by detections with ids: the
+/// 99 % point.
 pub const DRIFT_LIMIT: f32 = 11.34;
+
+/// [`DRIFT_LIMIT`] for a track updated by colours only: the 95 % point.
+/// Confused colours and outliers that pass the gate leave such a track two
+/// to three σ off for whole stretches with the 99 % test just short of
+/// failing (camera-90-noisy: 94.3 / 93.5 % of its steps inside the 99 %
+/// ellipse on seeds 1–200 / 1001–1200 at the 99 % point, 95.1 / 94.6 % at
+/// this one); with ids the lower limit only made the reported covariance
+/// noisier (fov-60 97.4 → 97.0 % on seeds 1001–1200).
+pub const DRIFT_LIMIT_COLOURS: f32 = 7.81;
 
 /// The χ² below which a reported offset is dropped again: the 90 % point.
 /// (A track a little too sure of itself hovers about the limit, and the
@@ -105,8 +115,9 @@ impl Drift {
     };
 
     /// Adds an update's pull at the prior mean, whose covariance was
-    /// `prior`, and tests the window again.
-    pub fn add(&mut self, p: &Pull, prior: &Sym) {
+    /// `prior`, and tests the window again: an offset is reported beyond
+    /// `limit` ([`DRIFT_LIMIT`] or [`DRIFT_LIMIT_COLOURS`]).
+    pub fn add(&mut self, p: &Pull, prior: &Sym, limit: f32) {
         let l = 1.0 - 1.0 / DRIFT_WINDOW;
         let ipi = congruent(&full(&p.info), prior);
         for (s, g) in self.pull.iter_mut().zip(&p.gradient) {
@@ -131,7 +142,7 @@ impl Drift {
             1.0
         };
         let limit = if self.widen == [0.0; 6] {
-            DRIFT_LIMIT
+            limit
         } else {
             DRIFT_CLEAR
         };
@@ -195,7 +206,7 @@ mod tests {
         for k in 0..200 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.03 } else { -0.03 };
-            d.add(&bearing(lx, ly, e, var), &prior);
+            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
         }
         assert_eq!(d.widened(&prior), prior);
         // A track half a metre off in x: each bearing's innovation is what
@@ -204,7 +215,7 @@ mod tests {
         for k in 0..200 {
             let (lx, ly) = lms[k % 4];
             let r2 = lx * lx + ly * ly;
-            d.add(&bearing(lx, ly, 0.5 * ly / r2, var), &prior);
+            d.add(&bearing(lx, ly, 0.5 * ly / r2, var), &prior, DRIFT_LIMIT);
         }
         let w = d.widened(&prior);
         assert!((w[0] - prior[0] - 0.25).abs() < 0.02, "{w:?}");
@@ -223,7 +234,7 @@ mod tests {
         for k in 0..400 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.07 } else { -0.07 };
-            d.add(&bearing(lx, ly, e, var), &prior);
+            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
         }
         let w = d.widened(&prior);
         assert!((w[0] / prior[0] - 4.0).abs() < 0.1, "{w:?}");
@@ -233,7 +244,7 @@ mod tests {
         for k in 0..400 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.01 } else { -0.01 };
-            d.add(&bearing(lx, ly, e, var), &prior);
+            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
         }
         assert_eq!(d.widened(&prior), prior);
     }
