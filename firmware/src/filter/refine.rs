@@ -578,12 +578,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some((t, pull)) if t.pose.is_finite() => {
-                let limit = if self.class_only {
-                    drift::DRIFT_LIMIT_COLOURS
+                let offset = if self.class_only {
+                    drift::Offset::Estimated
                 } else {
-                    drift::DRIFT_LIMIT
+                    drift::Offset::Tested
                 };
-                self.drift.add(&pull, &prior.cov, limit);
+                self.drift.add(&pull, &prior.cov, offset);
                 Some(Estimate {
                     n_eff: cloud.n_eff,
                     ..t

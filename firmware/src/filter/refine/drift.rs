@@ -30,18 +30,23 @@
 //! fit. The reported covariance is `s P`, and the pull's test is against
 //! `s C`.
 //!
-//! Beyond [`DRIFT_LIMIT`] the offset the window points to, `δ = J⁻¹ G`,
-//! joins the *reported* covariance, `s P + δ δᵀ` (the second moment about
-//! the track's mean if the track is off by `δ`), until the test falls
-//! below [`DRIFT_CLEAR`]; a restart from the cloud starts from the
-//! reported covariance, and the window starts again with the track. The
-//! track's own `P`, which weighs each update against its prior, is left as
-//! it is: widening it makes the track follow each step's detections, a
-//! less smoothed estimate (widened by the per-step statistic, fov-60's
-//! pooled ratio went from 1.16 to 1.42 and landmarks-10's from 1.03 to
-//! 1.22). So the estimate is the smoother's, and the covariance the user
-//! gets is the smoother's widened by what its own innovations say about
-//! it: the honest one for the error of that estimate.
+//! The offset the window points to is `δ = J⁻¹ G`; for a consistent
+//! track its covariance is `V = s J⁻¹ C J⁻¹`, and the test's statistic is
+//! `T = δᵀ V⁻¹ δ = Gᵀ (s C)⁻¹ G`. The offset joins the *reported*
+//! covariance, `s P + Δ` (the second moment about the track's mean if the
+//! track is off by `b`, `Δ` the estimate of `b bᵀ`), in one of two ways
+//! (see [`Offset`]). For a track updated by ids, `Δ = δ δᵀ` beyond
+//! [`DRIFT_LIMIT`], until the test falls below [`DRIFT_CLEAR`]. For one
+//! updated by colours only, `Δ = (1 − 3 / T)₊ δ δᵀ` at every update. A
+//! restart from the cloud starts from the reported covariance, and the
+//! window starts again with the track. The track's own `P`, which weighs
+//! each update against its prior, is left as it is: widening it makes the
+//! track follow each step's detections, a less smoothed estimate (widened
+//! by the per-step statistic, fov-60's pooled ratio went from 1.16 to 1.42
+//! and landmarks-10's from 1.03 to 1.22). So the estimate is the
+//! smoother's, and the covariance the user gets is the smoother's widened
+//! by what its own innovations say about it: the honest one for the error
+//! of that estimate.
 
 use super::{congruent, full, inverse, mul_vec, nees, outer, Sym};
 
@@ -54,16 +59,34 @@ pub const DRIFT_WINDOW: f32 = 150.0;
 /// 99 % point.
 pub const DRIFT_LIMIT: f32 = 11.34;
 
-/// [`DRIFT_LIMIT`] for a track updated by colours only: the 95 % point.
-/// Confused colours and outliers that pass the gate leave such a track two
-/// to three σ off for whole stretches with the 99 % test just short of
-/// failing (camera-90-noisy: 94.3 / 93.5 % of its steps inside the 99 %
-/// ellipse on seeds 1–200 / 1001–1200 at the 99 % point, 95.1 / 94.6 % at
-/// this one); with ids the lower limit only made the reported covariance
-/// noisier (fov-60 97.4 → 97.0 % on seeds 1001–1200).
-pub const DRIFT_LIMIT_COLOURS: f32 = 7.81;
+/// How the window's offset joins the reported covariance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Offset {
+    /// Detections with ids: `δ δᵀ` once the χ² test fails
+    /// ([`DRIFT_LIMIT`], [`DRIFT_CLEAR`]). Their matches are certain, an
+    /// offset is rare and, once there, plain in the test; below the limit
+    /// the window's `δ` is mostly its own noise, and reporting it made the
+    /// covariance noisier: the limit at the 95 % point cost fov-60 97.4 →
+    /// 97.0 % of its steps inside the 99 % ellipse on seeds 1001–1200, and
+    /// [`Offset::Estimated`] its pooled ratio 1.20 → 1.22 there (obs-one
+    /// 1.18 → 1.21), through the driver's look-arounds and the restarts.
+    Tested,
+    /// Colours only: the window's estimate of `b bᵀ`, `(1 − 3 / T)₊ δ δᵀ`,
+    /// at every update. `δ` is `b` plus a noise of covariance `V`, so
+    /// `E[T] = bᵀ V⁻¹ b + 3`: along `δ`, `T − 3` estimates `b`'s part of
+    /// `δ`'s (whitened) square, and `(T − 3) / T` the share of `δ δᵀ` that
+    /// is `b bᵀ` (the moment estimate, positive part). Confused colours and
+    /// outliers that pass the gate leave such a track two to three σ off
+    /// for whole stretches (camera-90-noisy seed 9: 0.16 m at σ 0.05 m for
+    /// 300 steps) with the test about its limit, where a yes/no test
+    /// reports nothing, or all of `δ δᵀ` by chance (camera-90-noisy inside
+    /// the 99 % ellipse: 94.3 / 93.5 % at the 99 % point, 95.1 / 94.6 % at
+    /// the 95 % point, 95.8 / 96.3 % with this, seeds 1–200 / 1001–1200).
+    Estimated,
+}
 
-/// The χ² below which a reported offset is dropped again: the 90 % point.
+/// The χ² below which a reported offset is dropped again (with ids, see
+/// [`Offset::Tested`]): the 90 % point.
 /// (A track a little too sure of itself hovers about the limit, and the
 /// widening would come and go every few updates.)
 pub const DRIFT_CLEAR: f32 = 6.25;
@@ -98,7 +121,7 @@ pub struct Drift {
     matches: f32,
     /// The scale of the innovations against their expectation, at least 1.
     scale: f32,
-    /// `δ δᵀ` while the test fails, else zero.
+    /// `Δ`, the estimate of `b bᵀ` (see [`Offset`]); zero if none.
     widen: Sym,
 }
 
@@ -115,9 +138,8 @@ impl Drift {
     };
 
     /// Adds an update's pull at the prior mean, whose covariance was
-    /// `prior`, and tests the window again: an offset is reported beyond
-    /// `limit` ([`DRIFT_LIMIT`] or [`DRIFT_LIMIT_COLOURS`]).
-    pub fn add(&mut self, p: &Pull, prior: &Sym, limit: f32) {
+    /// `prior`, and estimates the window's offset again, as `offset` says.
+    pub fn add(&mut self, p: &Pull, prior: &Sym, offset: Offset) {
         let l = 1.0 - 1.0 / DRIFT_WINDOW;
         let ipi = congruent(&full(&p.info), prior);
         for (s, g) in self.pull.iter_mut().zip(&p.gradient) {
@@ -141,21 +163,31 @@ impl Drift {
         } else {
             1.0
         };
-        let limit = if self.widen == [0.0; 6] {
-            limit
-        } else {
-            DRIFT_CLEAR
+        // A NaN statistic fails both comparisons: no widening.
+        let t = nees(&self.var, self.pull);
+        let share = match offset {
+            Offset::Tested => {
+                let limit = if self.widen == [0.0; 6] {
+                    DRIFT_LIMIT
+                } else {
+                    DRIFT_CLEAR
+                };
+                if t > limit * self.scale {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Offset::Estimated => 1.0 - 3.0 / (t / self.scale),
         };
         self.widen = [0.0; 6];
-        // A NaN statistic fails the comparison: no widening.
-        let fails = nees(&self.var, self.pull) > limit * self.scale;
-        if !fails {
+        if !(share > 0.0) {
             return;
         }
         if let Some(ji) = inverse(&self.info) {
             let d = mul_vec(&ji, self.pull);
             if d.iter().all(|v| v.is_finite()) {
-                self.widen = outer(d);
+                self.widen = outer(d).map(|w| share * w);
             }
         }
     }
@@ -206,7 +238,7 @@ mod tests {
         for k in 0..200 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.03 } else { -0.03 };
-            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
+            d.add(&bearing(lx, ly, e, var), &prior, Offset::Tested);
         }
         assert_eq!(d.widened(&prior), prior);
         // A track half a metre off in x: each bearing's innovation is what
@@ -215,11 +247,53 @@ mod tests {
         for k in 0..200 {
             let (lx, ly) = lms[k % 4];
             let r2 = lx * lx + ly * ly;
-            d.add(&bearing(lx, ly, 0.5 * ly / r2, var), &prior, DRIFT_LIMIT);
+            d.add(&bearing(lx, ly, 0.5 * ly / r2, var), &prior, Offset::Tested);
         }
         let w = d.widened(&prior);
         assert!((w[0] - prior[0] - 0.25).abs() < 0.02, "{w:?}");
         assert!(w[3] - prior[3] < 0.01, "{w:?}");
+    }
+
+    #[test]
+    fn with_colours_only_the_offset_is_reported_by_its_estimated_share() {
+        let var = 0.035f32 * 0.035;
+        let prior = [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-5];
+        let lms = [(20.0, 5.0), (-10.0, 15.0), (3.0, -25.0), (-18.0, -9.0)];
+        let off = |b: f32, offset: Offset| {
+            let mut d = Drift::NONE;
+            for k in 0..200 {
+                let (lx, ly) = lms[k % 4];
+                let r2 = lx * lx + ly * ly;
+                d.add(&bearing(lx, ly, b * ly / r2, var), &prior, offset);
+            }
+            d
+        };
+        // A metre off: the test is far past any limit, and nearly all of
+        // `δ δᵀ` is the offset's.
+        let w = off(1.0, Offset::Estimated).widened(&prior);
+        assert!((w[0] - prior[0] - 1.0).abs() < 0.05, "{w:?}");
+        // An offset the 99 % test does not see: reported in part, its
+        // estimated share `1 − 3 / T` of `δ δᵀ`.
+        let b = 0.2;
+        assert_eq!(off(b, Offset::Tested).widened(&prior), prior);
+        let d = off(b, Offset::Estimated);
+        let t = nees(&d.var, d.pull) / d.scale;
+        assert!(t > 3.0 && t < DRIFT_LIMIT, "{t}");
+        let delta = mul_vec(&inverse(&d.info).unwrap(), d.pull);
+        let w = d.widened(&prior);
+        let want = (1.0 - 3.0 / t) * delta[0] * delta[0];
+        assert!(
+            ((w[0] - prior[0]) / want - 1.0).abs() < 1e-3,
+            "{w:?} {want}"
+        );
+        // No steady pull: nothing.
+        let mut d = Drift::NONE;
+        for k in 0..200 {
+            let (lx, ly) = lms[k % 4];
+            let e = if (k / 4) % 2 == 0 { 0.03 } else { -0.03 };
+            d.add(&bearing(lx, ly, e, var), &prior, Offset::Estimated);
+        }
+        assert_eq!(d.widened(&prior), prior);
     }
 
     #[test]
@@ -234,7 +308,7 @@ mod tests {
         for k in 0..400 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.07 } else { -0.07 };
-            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
+            d.add(&bearing(lx, ly, e, var), &prior, Offset::Tested);
         }
         let w = d.widened(&prior);
         assert!((w[0] / prior[0] - 4.0).abs() < 0.1, "{w:?}");
@@ -244,7 +318,7 @@ mod tests {
         for k in 0..400 {
             let (lx, ly) = lms[k % 4];
             let e = if (k / 4) % 2 == 0 { 0.01 } else { -0.01 };
-            d.add(&bearing(lx, ly, e, var), &prior, DRIFT_LIMIT);
+            d.add(&bearing(lx, ly, e, var), &prior, Offset::Tested);
         }
         assert_eq!(d.widened(&prior), prior);
     }
