@@ -3,7 +3,8 @@
 //! 5 % outliers) over a few seeds, on the metrics that do not flatter
 //! (`host_sim::eval::metrics`): held to a floor of what the camera filter
 //! achieves today (a regression test), and, with `--ignored`, to issue
-//! 17's targets, which it does not meet yet.
+//! 17's targets, which it meets on these seeds since drift's estimated
+//! offset (ignored until the issue is closed on the 200-seed sets).
 //!
 //! The runs are deterministic: the same source gives the same numbers, so a
 //! failure here is a change in what the filter computes, never chance.
@@ -53,10 +54,12 @@ struct Thresholds {
     wrong_exceptions: &'static [(&'static str, f64)],
 }
 
-/// Issue 17's targets (see above). Not met yet on these seeds: camera-120
-/// (93.3 % of converged steps inside the 99 % ellipse: seed 2); the other
-/// five scenarios meet every target here (camera-90-noisy 96.6 %, though
-/// over seeds 1–200 and 1001–1200 it is the one below 95 %, 94.3 / 93.5 %).
+/// Issue 17's targets (see above). Met on these seeds since a colour-only
+/// track reports its window's estimated offset (`filter::refine::drift`,
+/// `Offset::Estimated`): camera-120 95.7 % of converged steps inside the
+/// 99 % ellipse is the lowest (93.3 % before); over seeds 1–200 and
+/// 1001–1200 camera-90-noisy, the last below 95 % there, is at 95.8 /
+/// 96.3 %.
 const TARGETS: Thresholds = Thresholds {
     right_per_scenario: 0.9,
     right_pooled: 0.95,
@@ -77,15 +80,15 @@ const TARGETS: Thresholds = Thresholds {
 /// (`filter::refine::drift`), and the encoder model's motion noise): every
 /// scenario 10 of 10 right by step 300 (camera-90-noisy's seed 7, which
 /// settled 2.5 m off with a tight cloud before issue 17's phase 7, is
-/// right now), at most 0.22 % of steps confidently wrong (camera-90-noisy),
-/// no run off the map, at least 93.3 % of converged steps inside the
-/// ellipse (camera-120; camera-90-noisy 96.6 %).
+/// right now), at most 0.09 % of steps confidently wrong (camera-90 and
+/// camera-90-noisy), no run off the map, at least 95.7 % of converged steps
+/// inside the ellipse (camera-120; camera-90-noisy 99.6 %).
 const FLOOR: Thresholds = Thresholds {
     right_per_scenario: 1.0,
     right_pooled: 1.0,
     confidently_wrong_max: 0.005,
     runs_off_map_max: 0,
-    consistent_min: 0.92,
+    consistent_min: 0.95,
     wrong_exceptions: &[],
 };
 
@@ -180,7 +183,7 @@ fn camera_scenarios_hold_their_ground() {
 }
 
 #[test]
-#[ignore = "issue 17's targets are not met yet (consistency); run with --ignored"]
+#[ignore = "issue 17's targets (met on these seeds; the issue is judged on 200 seeds); run with --ignored"]
 fn camera_scenarios_meet_issue_17s_targets() {
     let all = camera_stats();
     let missed = all_misses(&all, &TARGETS);

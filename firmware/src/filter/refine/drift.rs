@@ -181,7 +181,7 @@ impl Drift {
             Offset::Estimated => 1.0 - 3.0 / (t / self.scale),
         };
         self.widen = [0.0; 6];
-        if !(share > 0.0) {
+        if share.is_nan() || share <= 0.0 {
             return;
         }
         if let Some(ji) = inverse(&self.info) {
