@@ -590,7 +590,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.track = match self.gauss_newton(prior, assoc, map) {
             Some((t, pull)) if t.pose.is_finite() => {
-                self.drift.add(&pull, &prior.cov);
+                let offset = if self.class_only {
+                    drift::Offset::Estimated
+                } else {
+                    drift::Offset::Tested
+                };
+                self.drift.add(&pull, &prior.cov, offset);
                 Some(Estimate {
                     n_eff: cloud.n_eff,
                     ..t
