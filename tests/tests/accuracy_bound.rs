@@ -73,6 +73,17 @@ fn margin(scenario: &str) -> f64 {
 /// steps in every run.
 const MAX_RECOVERY_STEPS: u32 = 20;
 
+/// Issue 15's target for a global start with every detection in view
+/// ([`ALL_IN_VIEW`]): converged (under 1 m from then to the end) by this
+/// step in every run (2 at most on these seeds; over seeds 1001–1200 one run
+/// misses it, confusion-10's seed 1091 at step 58, docs/ACCURACY.md "Issue
+/// 15, phase 7").
+const MAX_CONVERGED_STEP: u32 = 50;
+
+/// The scenarios whose robot sees every landmark every step (all round, a
+/// detection per landmark); the kidnapping has its own test.
+const ALL_IN_VIEW: [&str; 4] = ["default", "confusion-10", "outliers-5", "landmarks-10"];
+
 const SCENARIOS: [&str; 7] = [
     "default",
     "obs-one",
@@ -160,6 +171,14 @@ fn check(with_floors: bool) {
                     st.name, k.max
                 ));
             }
+        }
+        if ALL_IN_VIEW.contains(&st.name)
+            && (st.converged < st.runs || st.converged_max.is_none_or(|m| m > MAX_CONVERGED_STEP))
+        {
+            missed.push(format!(
+                "{}: slowest converged step {:?}, want ≤ {MAX_CONVERGED_STEP}",
+                st.name, st.converged_max
+            ));
         }
         // Every run converges to the right pose, fov-60's too (199 of
         // seeds 1001–1200 since a narrow-view robot looks around when its
