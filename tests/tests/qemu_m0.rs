@@ -47,8 +47,8 @@ const M0_RAM_BYTES: u64 = 16 * 1024;
 /// What the nodes must leave free at their deepest (README.md's margin).
 const M0_RAM_MARGIN_BYTES: u64 = 1024;
 
-/// The deepest stack either node may reach (README.md: 7 868 B float,
-/// 8 660 B fixed measured, with 16 detections a step and the update's
+/// The deepest stack either node may reach (README.md: 7 828 B float,
+/// 8 620 B fixed measured, with 16 detections a step and the update's
 /// phases in frames of their own): a change that stacks them again fails
 /// here, not only when it outgrows the RAM.
 const M0_STACK_BUDGET_BYTES: u64 = 9 * 1024;
@@ -240,6 +240,7 @@ fn each_node_fits_its_ram_at_capacity() {
     // deepest case. Three steps.
     let mut c = m0_cfg(3, 2);
     c.correspondence = Correspondence::Class;
+    let mut peaks = Vec::new();
     for (elf, arith, particles) in [
         (float_elf, Arith::Float, M0_PARTICLES),
         (fixed_elf, Arith::Fixed, M0_FIXED_PARTICLES),
@@ -270,5 +271,35 @@ fn each_node_fits_its_ram_at_capacity() {
             "{}: .bss {ram} B + stack {peak} B + margin {M0_RAM_MARGIN_BYTES} B > {M0_RAM_BYTES} B",
             arith.name()
         );
+        peaks.push(peak);
     }
+    // The board's README gives these numbers (its "stack, deepest" row):
+    // a deterministic number there that no longer matches the code fails.
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../firmware/boards/qemu-microbit/README.md"),
+    )
+    .expect("the M0 board's README");
+    assert_eq!(
+        readme_stack_row(&readme),
+        Some(peaks.clone()),
+        "firmware/boards/qemu-microbit/README.md's \"stack, deepest\" row (float, fixed) \
+         no longer gives the measured stack peaks {peaks:?} B: update it (and its sums)"
+    );
+}
+
+/// The float and fixed numbers of README.md's `| stack, deepest | a | b |`
+/// row (digits with thin spaces, as the docs write them).
+fn readme_stack_row(readme: &str) -> Option<Vec<u64>> {
+    let row = readme
+        .lines()
+        .find(|l| l.starts_with("| stack, deepest |"))?;
+    row.split('|')
+        .skip(2)
+        .take(2)
+        .map(|cell| {
+            let digits: String = cell.chars().filter(char::is_ascii_digit).collect();
+            digits.parse().ok()
+        })
+        .collect()
 }
