@@ -284,6 +284,29 @@ impl FilterConfig {
     }
 }
 
+/// [`FilterConfig::outlier_floor`] and the outlier density it stands for
+/// relative to the inlier peak (its `exp`; 0 without outliers), computed
+/// once a configuration by the filter: a `ln`, a `sqrt` and an `exp`, some
+/// 5 000 instructions in a soft-float M0's libm, which an update otherwise
+/// recomputed at every weighing pass, gate and match.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Outliers {
+    pub(crate) floor: f32,
+    pub(crate) rho: f32,
+}
+
+impl Outliers {
+    pub(crate) fn of(config: &FilterConfig) -> Self {
+        let floor = config.outlier_floor();
+        let rho = if floor > f32::NEG_INFINITY {
+            crate::math::kernel::exp_neg(floor)
+        } else {
+            0.0
+        };
+        Outliers { floor, rho }
+    }
+}
+
 /// Why the filter refused an operation. The filter is unchanged after any.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

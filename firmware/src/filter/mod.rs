@@ -87,6 +87,7 @@ mod tempering;
 
 pub use arith::{fixed_point, Arith, Fixed, Float, MotionStep, I16F16};
 pub use camera::Camera;
+use config::Outliers;
 pub use config::{FilterConfig, FilterError, Kld, Recovery, Resampler, KLD_BINS};
 pub use measurement::innovation_sq;
 pub use refine::{REFINE_BELOW_M, REFINE_BELOW_RAD};
@@ -165,6 +166,9 @@ pub struct UpdateReport {
 #[derive(Clone, Debug)]
 pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     config: FilterConfig,
+    /// `config`'s outlier floor and density ([`Outliers`]): set by
+    /// [`Self::set_config`] and the first update (not `const`).
+    outliers: Option<Outliers>,
     len: usize,
     x: [A::Pos; N],
     y: [A::Pos; N],
@@ -216,6 +220,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     pub const fn new(config: FilterConfig) -> Self {
         ParticleFilter {
             config,
+            outliers: None,
             len: 0,
             x: [A::POS_ZERO; N],
             y: [A::POS_ZERO; N],
@@ -241,9 +246,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         &self.config
     }
 
+    /// The settings' outlier floor and density, as cached (the same bits
+    /// as computing them).
+    fn outliers(&self) -> Outliers {
+        self.outliers.unwrap_or_else(|| Outliers::of(&self.config))
+    }
+
     /// Replaces the settings (checked; unchanged on error).
     pub fn set_config(&mut self, config: FilterConfig) -> Result<(), FilterError> {
         config.validate()?;
+        self.outliers = Some(Outliers::of(&config));
         self.config = config;
         Ok(())
     }
@@ -447,7 +459,10 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         report.injected = self.inject(map.bounds(), class_only, rng);
         let n = self.len as f32;
 
-        let floor = self.config.outlier_floor();
+        let floor = self
+            .outliers
+            .get_or_insert_with(|| Outliers::of(&self.config))
+            .floor;
         // One pass: log-likelihoods into scratch, and the moments of the
         // weights the full update would give (effective sample size,
         // estimate) with augmented MCL's likelihood average.

@@ -530,10 +530,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         // A pose found again and again at the same offset, or found once by
         // a margin no single odd detection can give: the cloud is stuck on
         // a worse fit (a tight cloud cannot diffuse to it), and moves there.
-        let (jump, again) = (
-            self.config.outlier_floor() * -LOCAL_JUMP_FLOORS,
-            LOCAL_AGAIN_M,
-        );
+        let (jump, again) = (self.outliers().floor * -LOCAL_JUMP_FLOORS, LOCAL_AGAIN_M);
         self.search = match (found, self.search) {
             (Some((p, gain)), prev) => {
                 let d = diff(p.pose, cloud.pose);
@@ -671,7 +668,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// bearing costs no more than a miss).
     fn fit<const L: usize>(&self, p: Pose, assoc: &[Assoc], map: &Map<L>) -> f32 {
         let inv2var = 0.5 / (self.config.bearing_sigma_rad * self.config.bearing_sigma_rad);
-        let floor = self.config.outlier_floor();
+        let floor = self.outliers().floor;
         let class_floor = kernel::max(floor, -0.5 * GATE_SIGMAS_SQ);
         let ll = |z: f32, x: f32, y: f32| {
             let e = wrap(z - bearing_from::<A>(p, x, y));
@@ -835,14 +832,9 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         groups: &mut Groups,
     ) -> usize {
         let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
-        let floor = self.config.outlier_floor();
         // The density of an outlier relative to the inlier peak, and the
         // prior odds of a confused colour against a right one.
-        let rho = if floor > f32::NEG_INFINITY {
-            kernel::exp_neg(floor)
-        } else {
-            0.0
-        };
+        let rho = self.outliers().rho;
         let c = self.config.class_confusion;
         let confused = if c > 0.0 { 0.5 * c / (1.0 - c) } else { 0.0 };
         targets.clear();
@@ -965,7 +957,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// better (−2 · floor variances).
     fn bearing_gate(&self) -> (f32, f32) {
         let var = self.config.bearing_sigma_rad * self.config.bearing_sigma_rad;
-        let floor = self.config.outlier_floor();
+        let floor = self.outliers().floor;
         let gate = if floor > f32::NEG_INFINITY {
             kernel::min(-2.0 * floor, GATE_SIGMAS_SQ)
         } else {

@@ -987,3 +987,30 @@ fn the_lost_test_fires_on_a_wrong_converged_cloud() {
     let (injected, lost_at) = run(Pose::new(-3.0, 1.0, 2.0));
     assert!(injected > 0 && lost_at.is_some(), "{injected} {lost_at:?}");
 }
+
+#[test]
+fn the_cached_outlier_floor_follows_the_configuration() {
+    // The cache is the same bits as computing it, from the first update
+    // on, and a new configuration replaces it (a stale floor would weigh
+    // by the old outlier rate).
+    let map = ring_map(12, 20.0);
+    let dets = detections_from(&map, Pose::new(0.5, 0.5, 0.2), true);
+    let mut pf: ParticleFilter<100> = ParticleFilter::new(FilterConfig::default());
+    let mut r = rng(3);
+    pf.init_global(map.bounds(), 100, &mut r).unwrap();
+    pf.update(&dets, &map, &mut r).unwrap();
+    let of = |c: &FilterConfig| Outliers::of(c);
+    assert_eq!(pf.outliers, Some(of(pf.config())));
+    for outlier_prob in [0.2, 0.0] {
+        let cfg = FilterConfig {
+            outlier_prob,
+            ..FilterConfig::default()
+        };
+        pf.set_config(cfg).unwrap();
+        let o = pf.outliers();
+        assert_eq!(o.floor.to_bits(), cfg.outlier_floor().to_bits());
+        assert_eq!(o, of(&cfg));
+        assert_ne!(o, of(&FilterConfig::default()));
+    }
+    assert_eq!(pf.outliers().rho, 0.0, "no outliers, no density");
+}
