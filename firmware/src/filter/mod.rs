@@ -571,13 +571,27 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             report.stages += 1;
             report.n_eff = self.n_eff();
             if remaining > 0.0 {
-                self.resample_to(self.len, rng);
-                self.roughen(map.bounds(), report.stages, rng);
+                let distinct = self.resample_to(self.len, rng);
+                // Many detections whose likelihood is so sharp that, three
+                // quarters of the stage budget spent, the stages left cannot
+                // take what remains at this stage's β: the cloud's modes are
+                // narrower than its spread (see [`Self::roughen`]).
+                let max = self.config.max_stages;
+                let left = f32::from(max.saturating_sub(report.stages));
+                let sharp = assoc.len() >= SHARP_DETECTIONS
+                    && 4 * report.stages >= 3 * max
+                    && beta * left < remaining;
+                self.roughen(map.bounds(), report.stages, sharp.then_some(distinct), rng);
             }
         }
         report.dropped = remaining;
     }
 }
+
+/// How many detections an update needs before its progressive correction
+/// holds the roughening to the modes' width (fewer, a bearing or a narrow
+/// view, leave a likelihood broad enough for the plain kernel).
+const SHARP_DETECTIONS: usize = 16;
 
 /// Whether the arithmetic's lanes hold every point of `b` (the map's
 /// landmarks are inside its bounds).

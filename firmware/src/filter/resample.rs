@@ -41,16 +41,18 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.draw(n_out, rng);
     }
 
-    /// Resamples to `n_out` particles from the current log-weights.
-    pub(super) fn resample_to<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) {
+    /// Resamples to `n_out` particles from the current log-weights; returns
+    /// how many distinct particles survived (they are the first ones).
+    pub(super) fn resample_to<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) -> usize {
         self.linear_weights();
-        self.draw(n_out, rng);
+        self.draw(n_out, rng)
     }
 
     /// Draws `n_out` particles (at most the capacity) in place with the
     /// configured scheme from the linear weights held in `logw`; weights
-    /// become equal.
-    pub(super) fn draw<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) {
+    /// become equal. Returns how many distinct particles survived: they are
+    /// the first ones, their copies after them ([`copy_by_counts`]).
+    pub(super) fn draw<R: Rng + ?Sized>(&mut self, n_out: usize, rng: &mut R) -> usize {
         let n = self.len;
         let n_out = n_out.clamp(1, N);
         A::replication_counts(
@@ -70,6 +72,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             *w = A::LOGW_ZERO;
         }
         self.mass = self.len as f32;
+        // The survivors' counts (each at least 1) lead the scratch array and
+        // sum to the new count: the distinct survivors are the shortest
+        // prefix that reaches it.
+        let mut total = 0usize;
+        let mut kept = 0usize;
+        while kept < n && total < self.len {
+            total += self.scratch[kept] as usize;
+            kept += 1;
+        }
+        kept
     }
 
     /// Turns the log-weights into linear weights in place (largest 1).

@@ -25,6 +25,10 @@ use rand_core::Rng;
 /// `alpha_fast`, the test needs a few dozen detections to fire.
 pub const LOST_REFERENCE: f32 = 0.4;
 
+/// How many of the distinct particles [`ParticleFilter::mode_width`]
+/// measures the nearest neighbour of (each against all of them).
+const MODE_SAMPLE: usize = 32;
+
 impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// The augmented-MCL injection for this update: replaces a fraction of
     /// the particles (chosen at random) by uniformly random poses with the
@@ -195,6 +199,47 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         e.position_sigma()
     }
 
+    /// The width of the cloud's modes as a fraction (at most 1) of its
+    /// overall spread (position variances `vx`, `vy`), from the first
+    /// `distinct` particles (the distinct points of a resampled set): the
+    /// mean distance from a subsample of them to the nearest other, in units
+    /// of the overall σ per axis, times `√distinct / √(2π)`, which makes it
+    /// about 1 for a single Gaussian mode (of `m` points at density `p` the
+    /// nearest is about `½ / √(m p)` away, and `E[p^(−½)]` over a 2-D
+    /// Gaussian of unit σ is `2√(2π)`); `k` equal modes far apart give about
+    /// `√k ×` their width over their distance. A cloud already under
+    /// `robust_stages_below_m` gives 1: its resampled copies, spread only by
+    /// the motion noise, are clumps, not modes.
+    fn mode_width(&self, distinct: usize, vx: f32, vy: f32) -> f32 {
+        let m = distinct.min(self.len);
+        let wide = self.config.robust_stages_below_m;
+        if m < 2 || !(vx > 0.0 && vy > 0.0) || vx + vy < wide * wide {
+            return 1.0;
+        }
+        let (ix, iy) = (1.0 / vx, 1.0 / vy);
+        let step = (m / MODE_SAMPLE).max(1);
+        let (mut sum, mut count) = (0.0f32, 0u32);
+        for i in (0..m).step_by(step) {
+            let (xi, yi) = (A::pos_f32(self.x[i]), A::pos_f32(self.y[i]));
+            let mut best = f32::INFINITY;
+            for j in 0..m {
+                let (dx, dy) = (A::pos_f32(self.x[j]) - xi, A::pos_f32(self.y[j]) - yi);
+                let d2 = dx * dx * ix + dy * dy * iy;
+                if j != i && d2 < best {
+                    best = d2;
+                }
+            }
+            sum += math::sqrt(best);
+            count += 1;
+        }
+        let width = sum / count as f32 * math::sqrt(m as f32) / 2.506_628;
+        if width.is_finite() {
+            width.min(1.0)
+        } else {
+            1.0
+        }
+    }
+
     /// Jitters equally weighted particles with a Gaussian kernel of
     /// Silverman's width for the cloud's spread in x, y and θ, divided by
     /// `√stage` (so the stages of one update together widen the cloud by a
@@ -202,7 +247,23 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// keeps them inside the map grown by a tenth on each side: a single
     /// bearing cannot narrow the cloud along its line of sight, and stage
     /// after stage of jitter must not blow it up.
-    pub(super) fn roughen<R: Rng + ?Sized>(&mut self, bounds: &Bounds, stage: u8, rng: &mut R) {
+    ///
+    /// A cloud split into modes far apart (a class-only cloud between
+    /// look-alike places, a re-seeded one) has an overall spread set by the
+    /// modes' distances, not their widths: a kernel that wide throws every
+    /// particle off the mode the stage found, the next stage can take only
+    /// a sliver of the likelihood, and the update is dropped, step after
+    /// step (confusion-10's seed 1091: 28 steps of eight stages, 85 %
+    /// dropped, the cloud 5–6 m wide). So the kernel is also held to the
+    /// modes' own width ([`Self::mode_width`] of the `distinct` survivors
+    /// at the front), as a fraction of the overall spread.
+    pub(super) fn roughen<R: Rng + ?Sized>(
+        &mut self,
+        bounds: &Bounds,
+        stage: u8,
+        distinct: Option<usize>,
+        rng: &mut R,
+    ) {
         let n = self.len;
         if n < 2 || self.config.roughening <= 0.0 {
             return;
@@ -225,13 +286,11 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let r = (math::sqrt(sc * sc + ss * ss) / nf).clamp(1e-6, 1.0);
         let sth = math::sqrt(-2.0 * math::ln(r)).min(PI);
         // Silverman, d = 3: (4 / (d + 2))^(1 / (d + 4)) n^(-1 / (d + 4)).
+        let (vx, vy) = (var(sx, sxx), var(sy, syy));
         let h = self.config.roughening * 0.968_627 * math::exp(-math::ln(nf) / 7.0)
-            / math::sqrt(f32::from(stage.max(1)));
-        let (hx, hy, hth) = (
-            h * math::sqrt(var(sx, sxx)),
-            h * math::sqrt(var(sy, syy)),
-            h * sth,
-        );
+            / math::sqrt(f32::from(stage.max(1)))
+            * distinct.map_or(1.0, |m| self.mode_width(m, vx, vy));
+        let (hx, hy, hth) = (h * math::sqrt(vx), h * math::sqrt(vy), h * sth);
         let (gx, gy) = (0.1 * bounds.width(), 0.1 * bounds.height());
         let (lo_x, hi_x) = (bounds.min_x - gx, bounds.max_x + gx);
         let (lo_y, hi_y) = (bounds.min_y - gy, bounds.max_y + gy);

@@ -1014,3 +1014,61 @@ fn the_cached_outlier_floor_follows_the_configuration() {
     }
     assert_eq!(pf.outliers().rho, 0.0, "no outliers, no density");
 }
+
+#[test]
+fn a_resampling_says_how_many_distinct_particles_survived() {
+    let mut pf: ParticleFilter<64> = ParticleFilter::new(FilterConfig::default());
+    pf.init_global(&Bounds::square(10.0), 64, &mut rng(3))
+        .unwrap();
+    // Three particles hold all the weight.
+    for (i, w) in pf.logw.iter_mut().enumerate() {
+        *w = if i % 20 == 0 { 0.0 } else { f32::NEG_INFINITY };
+    }
+    let distinct = pf.resample_to(64, &mut rng(4));
+    assert_eq!(pf.len(), 64);
+    let mut xs: std::vec::Vec<f32> = pf.xs().to_vec();
+    xs.sort_by(f32::total_cmp);
+    xs.dedup();
+    assert_eq!(distinct, xs.len());
+    assert!(distinct <= 4, "{distinct}");
+    // They lead the set.
+    let mut lead: std::vec::Vec<f32> = pf.xs()[..distinct].to_vec();
+    lead.sort_by(f32::total_cmp);
+    assert_eq!(lead, xs);
+}
+
+#[test]
+fn the_kernel_follows_the_modes_width_not_their_distance() {
+    let bounds = Bounds::square(50.0);
+    let mut pf: ParticleFilter<1000> = ParticleFilter::new(FilterConfig::default());
+    // One Gaussian mode 3 m wide: the overall spread is its width.
+    pf.init_around(Pose::ORIGIN, [3.0, 1.0, 0.1], 1000, &mut rng(5))
+        .unwrap();
+    let e = pf.cloud_estimate();
+    let one = pf.mode_width(1000, e.cov[0], e.cov[3]);
+    assert!((0.8..=1.0).contains(&one), "{one}");
+    // Two modes 10 cm wide, 40 m apart: the overall spread is 20 m.
+    let mut g = rng(6);
+    for i in 0..1000 {
+        let cx = if i % 2 == 0 { -20.0 } else { 20.0 };
+        pf.x[i] = cx + sampling::gaussian(&mut g, 0.1);
+        pf.y[i] = sampling::gaussian(&mut g, 0.1);
+    }
+    pf.cached = None;
+    let e = pf.cloud_estimate();
+    let two = pf.mode_width(1000, e.cov[0], e.cov[3]);
+    assert!(two < 0.05, "{two}");
+    // So the jitter keeps each particle on its mode (at the overall
+    // spread's Silverman width it would move them by metres).
+    pf.roughen(&bounds, 1, Some(1000), &mut g);
+    for i in 0..1000 {
+        let cx = if i % 2 == 0 { -20.0 } else { 20.0 };
+        assert!((pf.x[i] - cx).abs() < 1.0, "{i}: {}", pf.x[i]);
+    }
+    // A converged cloud (under `robust_stages_below_m`) keeps the plain
+    // kernel: its resampled copies are clumped, not modes.
+    pf.init_around(Pose::ORIGIN, [0.3, 0.3, 0.01], 1000, &mut rng(7))
+        .unwrap();
+    let e = pf.cloud_estimate();
+    assert_eq!(pf.mode_width(10, e.cov[0], e.cov[3]), 1.0);
+}
