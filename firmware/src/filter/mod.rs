@@ -572,13 +572,15 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             report.n_eff = self.n_eff();
             if remaining > 0.0 {
                 let distinct = self.resample_to(self.len, rng);
-                // Many detections whose likelihood is so sharp that, three
-                // quarters of the stage budget spent, the stages left cannot
-                // take what remains at this stage's β: the cloud's modes are
-                // narrower than its spread (see [`Self::roughen`]).
+                // Many detections all round whose likelihood is so sharp
+                // that, three quarters of the stage budget spent, the stages
+                // left cannot take what remains at this stage's β: the
+                // cloud's modes are narrower than its spread (see
+                // [`Self::roughen`]).
                 let max = self.config.max_stages;
                 let left = f32::from(max.saturating_sub(report.stages));
-                let sharp = assoc.len() >= SHARP_DETECTIONS
+                let sharp = self.config.fov_half_rad >= PI
+                    && assoc.len() >= SHARP_DETECTIONS
                     && 4 * report.stages >= 3 * max
                     && beta * left < remaining;
                 self.roughen(map.bounds(), report.stages, sharp.then_some(distinct), rng);
@@ -589,8 +591,18 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 }
 
 /// How many detections an update needs before its progressive correction
-/// holds the roughening to the modes' width (fewer, a bearing or a narrow
-/// view, leave a likelihood broad enough for the plain kernel).
+/// holds the roughening to the modes' width (fewer leave a likelihood broad
+/// enough for the plain kernel).
+///
+/// Only a view all round qualifies, whatever the count: its bearings
+/// surround every pose, so each mode is a small blob a few centimetres
+/// wide in every direction. A narrow view's bearings come from one side
+/// (a 120° camera at the map's edge can see thirty landmarks), and its
+/// modes are ridges along the line of sight, far longer than the nearest
+/// neighbours of 32 survivors suggest: held to that width the kernel
+/// starves a ridge of diversity (measured, `docs/ACCURACY.md`, issue 15
+/// phase 8: camera-120-noisy's report seeds went 1.69 → 2.86 pooled with
+/// one run lost until step 224).
 const SHARP_DETECTIONS: usize = 16;
 
 /// Whether the arithmetic's lanes hold every point of `b` (the map's
