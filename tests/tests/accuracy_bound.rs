@@ -75,9 +75,9 @@ const MAX_RECOVERY_STEPS: u32 = 20;
 
 /// Issue 15's target for a global start with every detection in view
 /// ([`ALL_IN_VIEW`]): converged (under 1 m from then to the end) by this
-/// step in every run (2 at most on these seeds; over seeds 1001–1200 one run
-/// misses it, confusion-10's seed 1091 at step 58, docs/ACCURACY.md "Issue
-/// 15, phase 7").
+/// step in every run (2 at most on these seeds; 16 at most over seeds
+/// 1001–1200, confusion-10's seed 1091, which took 58 before issue 15's
+/// phase 8: [`the_slowest_runs_are_in_time`]).
 const MAX_CONVERGED_STEP: u32 = 50;
 
 /// The scenarios whose robot sees every landmark every step (all round, a
@@ -107,6 +107,40 @@ fn stats() -> Vec<ScenarioStats> {
         .collect();
     let results = eval::run_all(&args, &scenarios, eval::jobs(None)).expect("the runs run");
     eval::by_scenario(&scenarios, &results)
+}
+
+/// The runs of seeds 1–1200 that missed issue 15's time targets before
+/// its phase 8 (docs/ACCURACY.md), each run alone: confusion-10's seed
+/// 1091, whose global start converged on a pose 21 m off and whose
+/// re-seeded cloud, split into modes metres apart, took until step 58
+/// (now 16), and the kidnapping's seed 108, back under 1 m 40 steps after
+/// it (now 10). Both depend on the progressive correction's kernel held to
+/// the modes' width (`filter::tempering`'s `mode_width`).
+#[test]
+fn the_slowest_runs_are_in_time() {
+    for (name, seed) in [("confusion-10", 1091), ("kidnap", 108)] {
+        let args = EvalArgs {
+            seeds: 1,
+            first_seed: seed,
+            quiet: true,
+            ..EvalArgs::default()
+        };
+        let scenario = eval::scenario(name).unwrap_or_else(|| panic!("no scenario {name}"));
+        let results = eval::run_all(&args, &[scenario], 1).expect("the run runs");
+        let st = &eval::by_scenario(&[scenario], &results)[0];
+        match &st.kidnap {
+            Some(k) => assert!(
+                k.max.is_some_and(|m| m <= MAX_RECOVERY_STEPS),
+                "{name} seed {seed}: back under 1 m after {:?} steps, want ≤ {MAX_RECOVERY_STEPS}",
+                k.max
+            ),
+            None => assert!(
+                st.converged_max.is_some_and(|m| m <= MAX_CONVERGED_STEP),
+                "{name} seed {seed}: converged at step {:?}, want ≤ {MAX_CONVERGED_STEP}",
+                st.converged_max
+            ),
+        }
+    }
 }
 
 #[test]
