@@ -113,12 +113,12 @@ fn stats() -> Vec<ScenarioStats> {
 /// its phase 8 (docs/ACCURACY.md), each run alone: confusion-10's seed
 /// 1091, whose global start converged on a pose 21 m off and whose
 /// re-seeded cloud, split into modes metres apart, took until step 58
-/// (now 16), and the kidnapping's seed 108, back under 1 m 40 steps after
-/// it (now 10). Both depend on the progressive correction's kernel held to
+/// (now 16), and the kidnapping's seeds 134 and 108, back under 1 m 48
+/// and 40 steps after it (now 6 and 10). Both depend on the progressive correction's kernel held to
 /// the modes' width (`filter::tempering`'s `mode_width`).
 #[test]
 fn the_slowest_runs_are_in_time() {
-    for (name, seed) in [("confusion-10", 1091), ("kidnap", 108)] {
+    for (name, seed) in [("confusion-10", 1091), ("kidnap", 134), ("kidnap", 108)] {
         let args = EvalArgs {
             seeds: 1,
             first_seed: seed,

@@ -210,7 +210,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// `√k ×` their width over their distance. A cloud already under
     /// `robust_stages_below_m` gives 1: its resampled copies, spread only by
     /// the motion noise, are clumps, not modes.
-    fn mode_width(&self, distinct: usize, vx: f32, vy: f32) -> f32 {
+    pub(super) fn mode_width(&self, distinct: usize, vx: f32, vy: f32) -> f32 {
         let m = distinct.min(self.len);
         let wide = self.config.robust_stages_below_m;
         if m < 2 || !(vx > 0.0 && vy > 0.0) || vx + vy < wide * wide {
