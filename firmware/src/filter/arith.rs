@@ -91,6 +91,14 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     const ANGLE_ZERO: Self::Angle;
     /// Log-weight zero (the largest after an update).
     const LOGW_ZERO: Self::LogW;
+    /// The refinement's Gauss–Newton update stops iterating once a step
+    /// moves the position by less than this (`|dx| + |dy|`, metres; the
+    /// heading enters a bearing linearly, so its step needs no second
+    /// look). `Float` 0: every one of [`refine::ITERATIONS`](super::refine::ITERATIONS),
+    /// as tuned. `Fixed` 1 cm: a step that short changes the bearings'
+    /// Jacobians by ~(1 cm / range)², and each iteration costs the
+    /// Cortex-M0 ~50 000 soft-float instructions at ten detections.
+    const CONVERGED_M: f32;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -114,6 +122,12 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// `Fixed` an integer CORDIC within 1 µrad of it, where a soft-float
     /// `atan2` costs the M0 ~2 300 instructions).
     fn atan2(y: f32, x: f32) -> f32;
+    /// `e^x` for `x ≤ 0`: the refinement's match weights, a few dozen a
+    /// step (for `Float` [`kernel::exp_neg`] itself; for `Fixed` the
+    /// weights' integer `exp` on `x` in Q12 nats, relative error under
+    /// 2.5·10⁻⁴ and 0 from 31 nats on, where a soft-float `exp` costs the
+    /// M0 ~2 500 instructions).
+    fn exp_neg(x: f32) -> f32;
 
     /// One block's lanes as `f32` slices (for `Float` the lanes themselves).
     #[allow(clippy::type_complexity)]
@@ -260,6 +274,7 @@ impl Arith for Float {
     const POS_ZERO: f32 = 0.0;
     const ANGLE_ZERO: f32 = 0.0;
     const LOGW_ZERO: f32 = 0.0;
+    const CONVERGED_M: f32 = 0.0;
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
@@ -292,6 +307,10 @@ impl Arith for Float {
     #[inline(always)]
     fn atan2(y: f32, x: f32) -> f32 {
         crate::math::atan2(y, x)
+    }
+    #[inline(always)]
+    fn exp_neg(x: f32) -> f32 {
+        kernel::exp_neg(x)
     }
 
     #[inline(always)]

@@ -145,7 +145,8 @@ use crate::model::{Motion, Pose};
 pub const REFINE_BELOW_M: f32 = 0.5;
 /// … and its heading σ under this, radians.
 pub const REFINE_BELOW_RAD: f32 = 0.1;
-/// Gauss–Newton iterations per update.
+/// Gauss–Newton iterations per update (at most: an arithmetic may stop
+/// sooner, [`Arith::CONVERGED_M`]).
 pub const ITERATIONS: usize = 3;
 /// The track and the cloud disagree when the NEES of the difference of
 /// their means under the sum of their covariances exceeds this (χ²₃ 99.9 %).
@@ -896,7 +897,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             }
         }
         let lms = map.landmarks();
-        let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
+        let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| A::exp_neg(-t.0 * (0.5 / var)));
         let in_gate = |t: Option<(f32, u16)>| t.filter(|t| t.0 <= gate);
         let mut agreeing = 0usize;
         for (a, n) in assoc.iter().zip(&near) {
@@ -904,7 +905,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 Target::Known { x, y } => {
                     let e = wrap(a.bearing - bearing_from::<A>(at, x, y));
                     if e * e <= gate {
-                        let g1 = kernel::exp_neg(-e * e * (0.5 / var));
+                        let g1 = A::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
                         let _ = targets.push((x, y, a.bearing, match_weight(g1, rho), 1.0));
                         // Cannot overflow: one entry per detection.
@@ -1025,6 +1026,9 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 y: x.y + step[1],
                 theta: kernel::wrap(x.theta + step[2]),
             };
+            if step[0].abs() + step[1].abs() < A::CONVERGED_M {
+                break;
+            }
         }
         let estimate = Estimate {
             pose: x,
@@ -1085,7 +1089,7 @@ fn observed_cov<A: Arith>(
             hs[k] = [dy / r2, -dx / r2, -1.0];
             let e = wrap(z - (A::atan2(dy, dx) - x.theta));
             es[k] = e;
-            gs[k] = odds * kernel::exp_neg(-e * e * (0.5 * inv_var));
+            gs[k] = odds * A::exp_neg(-e * e * (0.5 * inv_var));
         }
         let total = ((gs[0] + gs[1]) + gs[2]) + rho;
         if total.is_nan() || total <= 0.0 {

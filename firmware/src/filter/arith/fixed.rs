@@ -249,6 +249,7 @@ impl Arith for Fixed {
     const POS_ZERO: I16F16 = I16F16::ZERO;
     const ANGLE_ZERO: u32 = 0;
     const LOGW_ZERO: i32 = 0;
+    const CONVERGED_M: f32 = 0.01;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -271,6 +272,9 @@ impl Arith for Fixed {
     }
     fn atan2(y: f32, x: f32) -> f32 {
         atan2_f32(y, x)
+    }
+    fn exp_neg(x: f32) -> f32 {
+        exp_neg_f32(x)
     }
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
@@ -709,6 +713,18 @@ pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
 /// about 300. Infinities and NaN go to [`math::atan2`]; `(±0, ±0)` gives 0.
 pub fn atan2_f32(y: f32, x: f32) -> f32 {
     Fixed::angle_f32(atan2_fine_turns(y, x))
+}
+
+/// `e^x` for `x ≤ 0` by [`weights::exp_q30`] on `−x` in Q12 nats (rounded):
+/// relative error under 2.5·10⁻⁴ (the input's step), 0 from 31 nats on
+/// and for NaN; `x > 0` gives 1.
+pub fn exp_neg_f32(x: f32) -> f32 {
+    let d = -x * (1u32 << LL_FRAC) as f32 + 0.5;
+    if !(d < (31u32 << LL_FRAC) as f32) {
+        return 0.0;
+    }
+    // Saturating: a negative `d` (x > 0) is 0.
+    weights::exp_q30(d as u32) as f32 * (1.0 / (1u32 << 30) as f32)
 }
 
 /// [`atan2_f32`] as a binary angle.
