@@ -184,6 +184,11 @@ pub const LOCAL_STEPS: u8 = 3;
 /// See [`LOCAL_STEPS`], metres.
 pub const LOCAL_AGAIN_M: f32 = 0.3;
 
+/// Squared innovations at the mean, in bearing variances, under which the
+/// local search cannot gain [`LOCAL_WINS_NATS`] (see `local_search`):
+/// twice the threshold, less 0.1 % for rounding.
+const CANNOT_WIN_VARIANCES: f32 = 2.0 * LOCAL_WINS_NATS * 0.999;
+
 /// The local search's least-squares iterations at most (8 recovered
 /// no faster on seeds 1–200 and 1001–1200 and pooled worse), …
 pub const LOCAL_ITERATIONS: usize = 3;
@@ -719,7 +724,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let (inside, sum) = known_inside::<A>(m, assoc, gate);
         let beyond = inside < assoc.len();
         let poor = sum > assoc.len() as f32 * var;
-        if !(beyond || poor) {
+        // Nor can a search win where the mean's whole misfit is under
+        // [`LOCAL_WINS_NATS`]: the gain is `fit(found) − fit(m)` with
+        // `fit ≤ 0` everywhere, so at most `−fit(m) = Σ min(e²/2σ², −floor)
+        // ≤ sum / 2σ²` (the same innovations), and it must exceed the
+        // threshold. The margin covers the two sums' rounding (~10⁻⁶
+        // relative), so the search is skipped only where it returns
+        // nothing anyway: the same bits, for a search that ran at a third
+        // of the updates at ten detections (a χ²₁₀ above its mean) and
+        // found nothing.
+        if !(beyond || poor) || sum <= CANNOT_WIN_VARIANCES * var {
             return None;
         }
         let mut wide = cloud.cov;
