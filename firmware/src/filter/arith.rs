@@ -95,10 +95,17 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// moves the position by less than this (`|dx| + |dy|`, metres; the
     /// heading enters a bearing linearly, so its step needs no second
     /// look). `Float` 0: every one of [`refine::ITERATIONS`](super::refine::ITERATIONS),
-    /// as tuned. `Fixed` 1 cm: a step that short changes the bearings'
-    /// Jacobians by ~(1 cm / range)², and each iteration costs the
-    /// Cortex-M0 ~50 000 soft-float instructions at ten detections.
+    /// as tuned. `Fixed` 5 cm: what another iteration would correct is
+    /// the bearings' second-order term, `s² / 2r²` for a step `s` at range
+    /// `r` (3·10⁻⁴ rad at 2 m, a hundredth of the default 2° σ), and each
+    /// iteration costs the Cortex-M0 ~50 000 soft-float instructions at
+    /// ten detections.
     const CONVERGED_M: f32;
+    /// Whether the known-id kernel takes each detection's bearing as its
+    /// angle rather than its unit vector ([`Pass::of`] then computes
+    /// none): `Fixed`'s, which turns it into a binary angle and takes the
+    /// Q14 `sin`/`cos` from its table.
+    const KNOWN_ANGLES: bool;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -275,6 +282,7 @@ impl Arith for Float {
     const ANGLE_ZERO: f32 = 0.0;
     const LOGW_ZERO: f32 = 0.0;
     const CONVERGED_M: f32 = 0.0;
+    const KNOWN_ANGLES: bool = false;
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
