@@ -131,9 +131,9 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     fn atan2(y: f32, x: f32) -> f32;
     /// `e^x` for `x ≤ 0`: the refinement's match weights, a few dozen a
     /// step (for `Float` [`kernel::exp_neg`] itself; for `Fixed` the
-    /// weights' integer `exp` on `x` in Q12 nats, relative error under
-    /// 2.5·10⁻⁴ and 0 from 31 nats on, where a soft-float `exp` costs the
-    /// M0 ~2 500 instructions).
+    /// weights' integer `exp` on `x` in Q12 nats, within 1.6·10⁻⁴
+    /// relative plus 10⁻⁹ and 0 from 31 nats on, where a soft-float `exp`
+    /// costs the M0 ~2 500 instructions).
     fn exp_neg(x: f32) -> f32;
 
     /// One block's lanes as `f32` slices (for `Float` the lanes themselves).

@@ -1349,6 +1349,48 @@ mod tests {
         assert!(both[3] > gn[3] && both[5] > gn[5], "{both:?} {gn:?}");
     }
 
+    /// What `local_search` skips on: the gain of any pose over the mean is
+    /// at most the mean's squared innovations over 2σ², so under
+    /// [`CANNOT_WIN_VARIANCES`] variances no pose wins (both arithmetics,
+    /// poses and bearings at random about a ring of eight).
+    fn no_gain_beyond_the_misfit<A: Arith>() {
+        use crate::filter::measurement::associate;
+        use crate::filter::FilterConfig;
+        use crate::hal::Detection;
+        use rand_core::{Rng, SeedableRng};
+        let map = crate::filter::tests::red_ring_of_eight();
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(11);
+        let mut u = |a: f32| (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * a;
+        let pf: ParticleFilter<16, A> = ParticleFilter::new(FilterConfig::default());
+        let (var, gate) = pf.bearing_gate();
+        let mut skipped = 0;
+        for _ in 0..2000 {
+            let truth = Pose::new(u(1.0), u(1.0), u(3.0));
+            let dets: heapless::Vec<Detection, 8> = map
+                .iter()
+                .map(|l| Detection::with_id(truth.bearing_to(l.x, l.y) + u(0.08), l.class, l.id))
+                .collect();
+            let assoc = associate(&dets, &map, &mut UpdateReport::default());
+            let m = Pose::new(truth.x + u(0.3), truth.y + u(0.3), truth.theta + u(0.1));
+            let p = Pose::new(m.x + u(0.3), m.y + u(0.3), m.theta + u(0.1));
+            let (_, sum) = known_inside::<A>(m, &assoc, gate);
+            let gain = pf.fit(p, &assoc, &map) - pf.fit(m, &assoc, &map);
+            assert!(gain <= sum / (2.0 * var) * (1.0 + 1e-5), "{gain} {sum}");
+            if sum <= CANNOT_WIN_VARIANCES * var {
+                skipped += 1;
+                assert!(gain <= LOCAL_WINS_NATS, "{gain} {sum}");
+            }
+        }
+        // Both sides of the threshold were drawn.
+        assert!(skipped > 100 && skipped < 1900, "{skipped}");
+    }
+
+    #[test]
+    fn a_search_cannot_win_below_its_misfit() {
+        no_gain_beyond_the_misfit::<Float>();
+        no_gain_beyond_the_misfit::<crate::filter::Fixed>();
+    }
+
     #[test]
     fn a_track_the_detections_refuse_gives_way_to_the_cloud() {
         use crate::filter::FilterConfig;

@@ -724,10 +724,13 @@ pub fn atan2_f32(y: f32, x: f32) -> f32 {
 }
 
 /// `e^x` for `x ≤ 0` by [`weights::exp_q30`] on `−x` in Q12 nats (rounded):
-/// relative error under 2.5·10⁻⁴ (the input's step), 0 from 31 nats on
-/// and for NaN; `x > 0` gives 1.
+/// within 1.6·10⁻⁴ relative (half the input's step and the table's error)
+/// plus Q30's last place (10⁻⁹), 0 from 31 nats on and for NaN; `x > 0`
+/// gives 1.
 pub fn exp_neg_f32(x: f32) -> f32 {
     let d = -x * (1u32 << LL_FRAC) as f32 + 0.5;
+    // One soft-float compare, false for NaN too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(d < (31u32 << LL_FRAC) as f32) {
         return 0.0;
     }
@@ -801,6 +804,23 @@ fn cordic<const STEPS: usize>(dy: i32, dx: i32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_refinements_exp_is_within_its_q12_step() {
+        for i in 0..=31_000 {
+            let x = -(i as f32) * 1e-3;
+            let (got, want) = (exp_neg_f32(x), crate::math::kernel::exp_neg(x));
+            assert!(
+                (got - want).abs() <= 1.6e-4 * want + 1e-9,
+                "{x}: {got} {want}"
+            );
+        }
+        assert_eq!(exp_neg_f32(0.0), 1.0);
+        assert_eq!(exp_neg_f32(1.0), 1.0);
+        assert_eq!(exp_neg_f32(-31.0), 0.0);
+        assert_eq!(exp_neg_f32(f32::NEG_INFINITY), 0.0);
+        assert_eq!(exp_neg_f32(f32::NAN), 0.0);
+    }
 
     #[test]
     fn the_sine_table_is_within_a_q14_step() {
