@@ -101,11 +101,6 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// iteration costs the Cortex-M0 ~50 000 soft-float instructions at
     /// ten detections.
     const CONVERGED_M: f32;
-    /// Whether the known-id kernel takes each detection's bearing as its
-    /// angle rather than its unit vector ([`Pass::of`] then computes
-    /// none): `Fixed`'s, which turns it into a binary angle and takes the
-    /// Q14 `sin`/`cos` from its table.
-    const KNOWN_ANGLES: bool;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -282,7 +277,6 @@ impl Arith for Float {
     const ANGLE_ZERO: f32 = 0.0;
     const LOGW_ZERO: f32 = 0.0;
     const CONVERGED_M: f32 = 0.0;
-    const KNOWN_ANGLES: bool = false;
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {

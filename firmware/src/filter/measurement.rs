@@ -214,15 +214,8 @@ pub(super) struct Pass {
     pub(super) fov: FieldOfView,
     /// Log-probability of a wrong class relative to a correct one.
     pub(super) other_class_ll: f32,
-    /// Each detection's bearing unit vector `(cos z, sin z)` and target;
-    /// `(z, 0)` and target where `units` is false.
+    /// Each detection's bearing unit vector `(cos z, sin z)` and target.
     pub(super) dets: Vec<(f32, f32, Target), MAX_DETECTIONS>,
-    /// Whether `dets` hold unit vectors: not for an arithmetic whose
-    /// known-id kernel takes each bearing as its angle
-    /// ([`Arith::KNOWN_ANGLES`]) when every detection has an id, so the
-    /// pass skips a float `sin_cos` a detection (~1 600 soft-float
-    /// instructions each on the Cortex-M0) that nothing would read.
-    pub(super) units: bool,
     /// `Some(√inv2var)` when a landmark behind the measured direction
     /// (`sin² e` past 1) always scores the floor (`inv2var ≥ −floor`): the
     /// known detections' unit vectors are then scaled by it (a square root
@@ -235,43 +228,11 @@ pub(super) struct Pass {
 }
 
 impl Pass {
-    /// The pass for arithmetic `A`: without unit vectors where its kernel
-    /// takes the bearings as angles (see `units`).
-    pub(super) fn of<A: Arith>(
-        config: &FilterConfig,
-        assoc: &[Assoc],
-        lik: Lik,
-        bounds: &Bounds,
-    ) -> Self {
-        let units = !(A::KNOWN_ANGLES
-            && assoc
-                .iter()
-                .all(|a| matches!(a.target, Target::Known { .. })));
-        Self::with_units(config, assoc, lik, bounds, units)
-    }
-
-    /// The pass with unit vectors, whatever the arithmetic (the tests').
-    #[cfg(test)]
     pub(super) fn new(config: &FilterConfig, assoc: &[Assoc], lik: Lik, bounds: &Bounds) -> Self {
-        Self::with_units(config, assoc, lik, bounds, true)
-    }
-
-    fn with_units(
-        config: &FilterConfig,
-        assoc: &[Assoc],
-        lik: Lik,
-        bounds: &Bounds,
-        units: bool,
-    ) -> Self {
         let c = config.class_confusion;
         let mut dets = Vec::new();
         for a in assoc {
-            let (cz, sz) = if units {
-                let (sz, cz) = kernel::sin_cos(a.bearing);
-                (cz, sz)
-            } else {
-                (a.bearing, 0.0)
-            };
+            let (sz, cz) = kernel::sin_cos(a.bearing);
             // Cannot overflow: `assoc` holds at most MAX_DETECTIONS.
             let _ = dets.push((cz, sz, a.target));
         }
@@ -308,7 +269,6 @@ impl Pass {
             },
             other_class_ll,
             dets,
-            units,
         }
     }
 }

@@ -511,7 +511,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         floor: f32,
         map: &Map<L>,
     ) -> moments::Moments {
-        let pass = Pass::of::<A>(&self.config, assoc, Lik::Robust(floor), map.bounds());
+        let pass = Pass::new(&self.config, assoc, Lik::Robust(floor), map.bounds());
         self.weigh(&pass, map)
     }
 
@@ -540,7 +540,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         } else {
             Lik::Gaussian
         };
-        let pass = Pass::of::<A>(&self.config, assoc, lik, map.bounds());
+        let pass = Pass::new(&self.config, assoc, lik, map.bounds());
         // A converged cloud whose prior weights are already below a
         // stage's budget would leave the first stage nothing to spend
         // (β ≈ 0, then a full-width jitter that throws away what the

@@ -156,14 +156,7 @@ impl FixedPass {
         for &(cz, sz, target) in &pass.dets {
             match target {
                 Target::Known { x, y } => {
-                    // The bearing itself where the pass holds no unit
-                    // vectors (`Pass::of`, every detection known).
-                    let z = if pass.units {
-                        atan2_fine_turns(sz, cz)
-                    } else {
-                        turns(cz)
-                    };
-                    let (sz, cz) = sin_cos_q14_fine(z);
+                    let (sz, cz) = sin_cos_q14_fine(atan2_fine_turns(sz, cz));
                     let d = KnownFixed {
                         sz,
                         cz,
@@ -257,7 +250,6 @@ impl Arith for Fixed {
     const ANGLE_ZERO: u32 = 0;
     const LOGW_ZERO: i32 = 0;
     const CONVERGED_M: f32 = 0.05;
-    const KNOWN_ANGLES: bool = true;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
