@@ -145,7 +145,8 @@ use crate::model::{Motion, Pose};
 pub const REFINE_BELOW_M: f32 = 0.5;
 /// … and its heading σ under this, radians.
 pub const REFINE_BELOW_RAD: f32 = 0.1;
-/// Gauss–Newton iterations per update.
+/// Gauss–Newton iterations per update (at most: an arithmetic may stop
+/// sooner, [`Arith::CONVERGED_M`]).
 pub const ITERATIONS: usize = 3;
 /// The track and the cloud disagree when the NEES of the difference of
 /// their means under the sum of their covariances exceeds this (χ²₃ 99.9 %).
@@ -182,6 +183,11 @@ pub const LOCAL_STEPS: u8 = 3;
 
 /// See [`LOCAL_STEPS`], metres.
 pub const LOCAL_AGAIN_M: f32 = 0.3;
+
+/// Squared innovations at the mean, in bearing variances, under which the
+/// local search cannot gain [`LOCAL_WINS_NATS`] (see `local_search`):
+/// twice the threshold, less 0.1 % for rounding.
+const CANNOT_WIN_VARIANCES: f32 = 2.0 * LOCAL_WINS_NATS * 0.999;
 
 /// The local search's least-squares iterations at most (8 recovered
 /// no faster on seeds 1–200 and 1001–1200 and pooled worse), …
@@ -718,7 +724,16 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let (inside, sum) = known_inside::<A>(m, assoc, gate);
         let beyond = inside < assoc.len();
         let poor = sum > assoc.len() as f32 * var;
-        if !(beyond || poor) {
+        // Nor can a search win where the mean's whole misfit is under
+        // [`LOCAL_WINS_NATS`]: the gain is `fit(found) − fit(m)` with
+        // `fit ≤ 0` everywhere, so at most `−fit(m) = Σ min(e²/2σ², −floor)
+        // ≤ sum / 2σ²` (the same innovations), and it must exceed the
+        // threshold. The margin covers the two sums' rounding (~10⁻⁶
+        // relative), so the search is skipped only where it returns
+        // nothing anyway: the same bits, for a search that ran at a third
+        // of the updates at ten detections (a χ²₁₀ above its mean) and
+        // found nothing.
+        if !(beyond || poor) || sum <= CANNOT_WIN_VARIANCES * var {
             return None;
         }
         let mut wide = cloud.cov;
@@ -896,7 +911,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             }
         }
         let lms = map.landmarks();
-        let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| kernel::exp_neg(-t.0 * (0.5 / var)));
+        let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| A::exp_neg(-t.0 * (0.5 / var)));
         let in_gate = |t: Option<(f32, u16)>| t.filter(|t| t.0 <= gate);
         let mut agreeing = 0usize;
         for (a, n) in assoc.iter().zip(&near) {
@@ -904,7 +919,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 Target::Known { x, y } => {
                     let e = wrap(a.bearing - bearing_from::<A>(at, x, y));
                     if e * e <= gate {
-                        let g1 = kernel::exp_neg(-e * e * (0.5 / var));
+                        let g1 = A::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
                         let _ = targets.push((x, y, a.bearing, match_weight(g1, rho), 1.0));
                         // Cannot overflow: one entry per detection.
@@ -1025,6 +1040,9 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
                 y: x.y + step[1],
                 theta: kernel::wrap(x.theta + step[2]),
             };
+            if step[0].abs() + step[1].abs() < A::CONVERGED_M {
+                break;
+            }
         }
         let estimate = Estimate {
             pose: x,
@@ -1085,7 +1103,7 @@ fn observed_cov<A: Arith>(
             hs[k] = [dy / r2, -dx / r2, -1.0];
             let e = wrap(z - (A::atan2(dy, dx) - x.theta));
             es[k] = e;
-            gs[k] = odds * kernel::exp_neg(-e * e * (0.5 * inv_var));
+            gs[k] = odds * A::exp_neg(-e * e * (0.5 * inv_var));
         }
         let total = ((gs[0] + gs[1]) + gs[2]) + rho;
         if total.is_nan() || total <= 0.0 {
@@ -1329,6 +1347,48 @@ mod tests {
         }
         let gn = inverse(&gn).unwrap();
         assert!(both[3] > gn[3] && both[5] > gn[5], "{both:?} {gn:?}");
+    }
+
+    /// What `local_search` skips on: the gain of any pose over the mean is
+    /// at most the mean's squared innovations over 2σ², so under
+    /// [`CANNOT_WIN_VARIANCES`] variances no pose wins (both arithmetics,
+    /// poses and bearings at random about a ring of eight).
+    fn no_gain_beyond_the_misfit<A: Arith>() {
+        use crate::filter::measurement::associate;
+        use crate::filter::FilterConfig;
+        use crate::hal::Detection;
+        use rand_core::{Rng, SeedableRng};
+        let map = crate::filter::tests::red_ring_of_eight();
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(11);
+        let mut u = |a: f32| (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * a;
+        let pf: ParticleFilter<16, A> = ParticleFilter::new(FilterConfig::default());
+        let (var, gate) = pf.bearing_gate();
+        let mut skipped = 0;
+        for _ in 0..2000 {
+            let truth = Pose::new(u(1.0), u(1.0), u(3.0));
+            let dets: heapless::Vec<Detection, 8> = map
+                .iter()
+                .map(|l| Detection::with_id(truth.bearing_to(l.x, l.y) + u(0.08), l.class, l.id))
+                .collect();
+            let assoc = associate(&dets, &map, &mut UpdateReport::default());
+            let m = Pose::new(truth.x + u(0.3), truth.y + u(0.3), truth.theta + u(0.1));
+            let p = Pose::new(m.x + u(0.3), m.y + u(0.3), m.theta + u(0.1));
+            let (_, sum) = known_inside::<A>(m, &assoc, gate);
+            let gain = pf.fit(p, &assoc, &map) - pf.fit(m, &assoc, &map);
+            assert!(gain <= sum / (2.0 * var) * (1.0 + 1e-5), "{gain} {sum}");
+            if sum <= CANNOT_WIN_VARIANCES * var {
+                skipped += 1;
+                assert!(gain <= LOCAL_WINS_NATS, "{gain} {sum}");
+            }
+        }
+        // Both sides of the threshold were drawn.
+        assert!(skipped > 100 && skipped < 1900, "{skipped}");
+    }
+
+    #[test]
+    fn a_search_cannot_win_below_its_misfit() {
+        no_gain_beyond_the_misfit::<Float>();
+        no_gain_beyond_the_misfit::<crate::filter::Fixed>();
     }
 
     #[test]

@@ -249,6 +249,7 @@ impl Arith for Fixed {
     const POS_ZERO: I16F16 = I16F16::ZERO;
     const ANGLE_ZERO: u32 = 0;
     const LOGW_ZERO: i32 = 0;
+    const CONVERGED_M: f32 = 0.05;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -271,6 +272,9 @@ impl Arith for Fixed {
     }
     fn atan2(y: f32, x: f32) -> f32 {
         atan2_f32(y, x)
+    }
+    fn exp_neg(x: f32) -> f32 {
+        exp_neg_f32(x)
     }
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
@@ -711,6 +715,21 @@ pub fn atan2_f32(y: f32, x: f32) -> f32 {
     Fixed::angle_f32(atan2_fine_turns(y, x))
 }
 
+/// `e^x` for `x ≤ 0` by [`weights::exp_q30`] on `−x` in Q12 nats (rounded):
+/// within 1.6·10⁻⁴ relative (half the input's step and the table's error)
+/// plus Q30's last place (10⁻⁹), 0 from 31 nats on and for NaN; `x > 0`
+/// gives 1.
+pub fn exp_neg_f32(x: f32) -> f32 {
+    let d = -x * (1u32 << LL_FRAC) as f32 + 0.5;
+    // One soft-float compare, false for NaN too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(d < (31u32 << LL_FRAC) as f32) {
+        return 0.0;
+    }
+    // Saturating: a negative `d` (x > 0) is 0.
+    weights::exp_q30(d as u32) as f32 * (1.0 / (1u32 << 30) as f32)
+}
+
 /// [`atan2_f32`] as a binary angle.
 fn atan2_fine_turns(y: f32, x: f32) -> u32 {
     // Biased exponent (subnormals as 1) and the mantissa with its bit.
@@ -777,6 +796,23 @@ fn cordic<const STEPS: usize>(dy: i32, dx: i32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_refinements_exp_is_within_its_q12_step() {
+        for i in 0..=31_000 {
+            let x = -(i as f32) * 1e-3;
+            let (got, want) = (exp_neg_f32(x), crate::math::kernel::exp_neg(x));
+            assert!(
+                (got - want).abs() <= 1.6e-4 * want + 1e-9,
+                "{x}: {got} {want}"
+            );
+        }
+        assert_eq!(exp_neg_f32(0.0), 1.0);
+        assert_eq!(exp_neg_f32(1.0), 1.0);
+        assert_eq!(exp_neg_f32(-31.0), 0.0);
+        assert_eq!(exp_neg_f32(f32::NEG_INFINITY), 0.0);
+        assert_eq!(exp_neg_f32(f32::NAN), 0.0);
+    }
 
     #[test]
     fn the_sine_table_is_within_a_q14_step() {
