@@ -94,8 +94,8 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// The refinement's Gauss–Newton update stops iterating once a step
     /// moves the position by less than this (`|dx| + |dy|`, metres; the
     /// heading enters a bearing linearly, so its step needs no second
-    /// look). `Float` 0: every one of [`refine::ITERATIONS`](super::refine::ITERATIONS),
-    /// as tuned. `Fixed` 5 cm: what another iteration would correct is
+    /// look). `Float` 0: every one of the refinement's `ITERATIONS` (3), as
+    /// tuned. `Fixed` 5 cm: what another iteration would correct is
     /// the bearings' second-order term, `s² / 2r²` for a step `s` at range
     /// `r` (3·10⁻⁴ rad at 2 m, a hundredth of the default 2° σ), and each
     /// iteration costs the Cortex-M0 ~50 000 soft-float instructions at
