@@ -62,26 +62,18 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             &mut self.scratch[..n],
             n_out,
         );
-        self.len = copy_by_counts(
+        let (len, distinct) = copy_by_counts(
             &mut self.x,
             &mut self.y,
             &mut self.th,
             &mut self.scratch[..n],
         );
+        self.len = len;
         for w in &mut self.logw[..self.len] {
             *w = A::LOGW_ZERO;
         }
         self.mass = self.len as f32;
-        // The survivors' counts (each at least 1) lead the scratch array and
-        // sum to the new count: the distinct survivors are the shortest
-        // prefix that reaches it.
-        let mut total = 0usize;
-        let mut kept = 0usize;
-        while kept < n && total < self.len {
-            total += self.scratch[kept] as usize;
-            kept += 1;
-        }
-        kept
+        distinct
     }
 
     /// Turns the log-weights into linear weights in place (largest 1).
@@ -230,15 +222,15 @@ pub(super) fn counts_from_pointers(
 
 /// Rearranges the particle arrays in place so particle `i` of the first
 /// `counts.len()` appears `counts[i]` times, and returns the new count
-/// `Σ counts` (at most the arrays' length). O(n), no extra storage: the
-/// survivors move to the front in order, then their extra copies fill the
-/// slots after them.
+/// `Σ counts` (at most the arrays' length) and how many distinct particles
+/// survived. O(n), no extra storage: the survivors move to the front in
+/// order, then their extra copies fill the slots after them.
 pub(super) fn copy_by_counts<P: Copy, T: Copy>(
     x: &mut [P],
     y: &mut [P],
     th: &mut [T],
     counts: &mut [u32],
-) -> usize {
+) -> (usize, usize) {
     let cap = x.len();
     // Compact the survivors to the front, keeping their counts beside them.
     let mut kept = 0usize;
@@ -257,7 +249,7 @@ pub(super) fn copy_by_counts<P: Copy, T: Copy>(
     for i in 0..kept {
         for _ in 1..counts[i] {
             if next == cap {
-                return next;
+                return (next, kept);
             }
             x[next] = x[i];
             y[next] = y[i];
@@ -265,5 +257,5 @@ pub(super) fn copy_by_counts<P: Copy, T: Copy>(
             next += 1;
         }
     }
-    next
+    (next, kept)
 }

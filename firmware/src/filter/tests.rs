@@ -117,7 +117,7 @@ fn copy_by_counts_replicates_in_place() {
     let mut y = x;
     let mut th = x;
     let mut counts = [0u32, 3, 0, 0, 2];
-    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 5);
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), (5, 2));
     let mut got = x.to_vec();
     got.sort_by(f32::total_cmp);
     assert_eq!(got, [1.0, 1.0, 1.0, 4.0, 4.0]);
@@ -149,15 +149,18 @@ fn counts_and_copies_change_the_particle_count() {
     let mut x = [1.0f32, 2.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     let (mut y, mut th) = (x, x);
     let mut counts = [1u32, 0, 5];
-    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 6);
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), (6, 2));
     assert_eq!(&x[..6], &[1.0, 3.0, 3.0, 3.0, 3.0, 3.0]);
     let mut counts = [0u32, 1, 0, 0, 1, 0];
-    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), 2);
+    assert_eq!(copy_by_counts(&mut x, &mut y, &mut th, &mut counts), (2, 2));
     assert_eq!(&x[..2], &[3.0, 3.0]);
     // Never past the capacity.
     let mut small = [1.0f32, 2.0];
     let (mut sy, mut st) = (small, small);
-    assert_eq!(copy_by_counts(&mut small, &mut sy, &mut st, &mut [0, 9]), 2);
+    assert_eq!(
+        copy_by_counts(&mut small, &mut sy, &mut st, &mut [0, 9]),
+        (2, 1)
+    );
 }
 
 #[test]
