@@ -14,7 +14,7 @@ use super::camera::CameraPass;
 use super::config::FilterConfig;
 use super::lanes::{self, lane_sum, sweep_len, BLOCK, LANES, MOMENTS};
 use super::moments::{block_moments, Moments};
-use super::prune::{BlockBound, Levels};
+use super::prune::{BlockBound, CloudCands, Levels, Spread};
 use super::{Arith, ParticleFilter, UpdateReport};
 use crate::geometry::{wrap, FieldOfView};
 use crate::hal::{Detection, MAX_DETECTIONS};
@@ -52,6 +52,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let n = self.len;
         let mut buf = BlockBuf::new();
         let mut view = A::Views::default();
+        self.share_candidates(pass, map, &mut buf, &mut view);
         let prep = A::prepare(pass);
         let mut start = 0;
         while start < n {
@@ -76,6 +77,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let origin = self.origin();
         let mut buf = BlockBuf::new();
         let mut view = A::Views::default();
+        self.share_candidates(pass, map, &mut buf, &mut view);
         let prep = A::prepare(pass);
         let mut moments = Moments::EMPTY;
         let mut start = 0;
@@ -101,6 +103,41 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.cached = Some(moments.estimate(origin));
         moments
+    }
+
+    /// The pass's class candidates for the whole cloud into `buf.cloud`
+    /// (`filter::prune`'s [`CloudCands`]): one bound from every particle
+    /// and one scan per class detection, where each block would build and
+    /// scan its own. Left off (each block bounds itself) when the pass has
+    /// no class detection or the cloud is not prunable.
+    fn share_candidates<const L: usize>(
+        &self,
+        pass: &Pass,
+        map: &Map<L>,
+        buf: &mut BlockBuf<L>,
+        view: &mut A::Views,
+    ) {
+        buf.cloud = CloudCands::OFF;
+        let class = |&(cz, sz, target): &(f32, f32, Target)| match target {
+            Target::Class(c) => Some((cz, sz, c)),
+            Target::Known { .. } => None,
+        };
+        if !pass.dets.iter().any(|d| class(d).is_some()) {
+            return;
+        }
+        let n = self.len;
+        let mut spread = Spread::EMPTY;
+        let mut start = 0;
+        while start < n {
+            let r = start..(start + BLOCK).min(n);
+            start = r.end;
+            let (xs, ys, ts) = A::views(&self.x[r.clone()], &self.y[r.clone()], &self.th[r], view);
+            spread.add(xs, ys, ts);
+        }
+        if buf.bound.build_from(&spread, &pass.prune, map) {
+            buf.cloud
+                .fill(&buf.bound, &pass.prune, pass.dets.iter().map(class));
+        }
     }
 }
 
@@ -274,14 +311,19 @@ impl Pass {
 }
 
 /// A block's working arrays: heading unit vectors, log-likelihoods, the
-/// best class match so far and the block's pruning bound over the map's
-/// `L` landmarks (built at its first class detection).
+/// best class match so far and the pruning bound over the map's `L`
+/// landmarks (the cloud's for the whole pass, or the block's, built at
+/// its first class detection).
 pub(super) struct BlockBuf<const L: usize> {
     pub(super) c: [f32; BLOCK],
     pub(super) s: [f32; BLOCK],
     pub(super) ll: [f32; BLOCK],
     pub(super) best: [f32; BLOCK],
     pub(super) bound: BlockBound<L>,
+    /// The pass's class candidates for the whole cloud, when
+    /// [`ParticleFilter::share_candidates`] found them (then `bound` is
+    /// the cloud's, and no block builds its own).
+    pub(super) cloud: CloudCands,
 }
 
 impl<const L: usize> BlockBuf<L> {
@@ -292,6 +334,7 @@ impl<const L: usize> BlockBuf<L> {
             ll: [0.0; BLOCK],
             best: [0.0; BLOCK],
             bound: BlockBound::UNBUILT,
+            cloud: CloudCands::OFF,
         }
     }
 }
@@ -379,31 +422,28 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 }
             }
             Target::Class(class) => {
-                let bound = if *built
-                    .get_or_insert_with(|| buf.bound.build(xs, ys, ts, &pass.prune, map))
-                {
-                    Some(&buf.bound)
-                } else {
-                    None
-                };
                 // Skips only landmarks that cannot change the term for any
                 // particle of the block (`filter::prune`'s invariant, which
                 // a change to this term must keep); `None`: all of them.
-                let lms = map.landmarks();
-                if let Some(b) = bound.as_ref() {
-                    b.candidates(b.direction(cz, sz), class, &pass.prune, &mut cands);
-                }
-                let n = if bound.is_some() {
-                    cands.len()
-                } else {
-                    lms.len()
+                let list = match buf.cloud.of(i - 1) {
+                    Some(list) => Some(list),
+                    None if *built.get_or_insert_with(|| {
+                        !buf.cloud.is_on() && buf.bound.build(xs, ys, ts, &pass.prune, map)
+                    }) =>
+                    {
+                        let b = &buf.bound;
+                        b.candidates(b.direction(cz, sz), class, &pass.prune, &mut cands);
+                        Some(&cands[..])
+                    }
+                    None => None,
                 };
+                let lms = map.landmarks();
+                let n = list.map_or(lms.len(), <[u16]>::len);
                 // The landmarks scored, in map order: position and class term.
                 let scored = |c: usize| {
-                    let j = if bound.is_some() {
-                        usize::from(*cands.get(c)?)
-                    } else {
-                        c
+                    let j = match list {
+                        Some(l) => usize::from(*l.get(c)?),
+                        None => c,
                     };
                     let lm = lms.get(j)?;
                     let class_ll = if lm.class == class {

@@ -46,6 +46,7 @@
 
 use super::lanes::BLOCK;
 use crate::geometry::wrap;
+use crate::hal::MAX_DETECTIONS;
 use crate::map::{Class, Map};
 use crate::math::{self, kernel, PI};
 use heapless::Vec;
@@ -196,6 +197,80 @@ impl Bound {
     };
 }
 
+/// Where a set of particles lies, as [`BlockBound::build_from`] needs it:
+/// the bounding box of the positions, and the headings' spread about the
+/// first one seen (`lo ≤ 0 ≤ hi`, wrapped differences). Added to block by
+/// block, so a bound can be built for the whole cloud as for one block.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Spread {
+    x0: f32,
+    x1: f32,
+    y0: f32,
+    y1: f32,
+    /// The first heading seen (`None`: no particle yet).
+    t0: Option<f32>,
+    lo: f32,
+    hi: f32,
+    /// Every position in the plane and every heading where
+    /// `kernel::sin_cos` holds (the filter's are wrapped).
+    finite: bool,
+}
+
+impl Spread {
+    /// No particle seen.
+    pub(super) const EMPTY: Spread = Spread {
+        x0: f32::INFINITY,
+        x1: f32::NEG_INFINITY,
+        y0: f32::INFINITY,
+        y1: f32::NEG_INFINITY,
+        t0: None,
+        lo: 0.0,
+        hi: 0.0,
+        finite: true,
+    };
+
+    /// The particles `xs`, `ys`, `ts` added (the three of equal length).
+    #[inline]
+    pub(super) fn add(&mut self, xs: &[f32], ys: &[f32], ts: &[f32]) {
+        let len = xs.len().min(ys.len()).min(ts.len());
+        if len == 0 {
+            return;
+        }
+        let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
+        let t0 = match self.t0 {
+            Some(t0) => t0,
+            None => {
+                self.finite &= ts[0].is_finite();
+                *self.t0.insert(ts[0])
+            }
+        };
+        let Spread {
+            mut x0,
+            mut x1,
+            mut y0,
+            mut y1,
+            mut lo,
+            mut hi,
+            mut finite,
+            ..
+        } = *self;
+        for k in 0..len {
+            let (x, y) = (xs[k], ys[k]);
+            finite &= x.is_finite() && y.is_finite() && math::abs(ts[k]) <= 2.0 * PI;
+            x0 = if x < x0 { x } else { x0 };
+            x1 = if x > x1 { x } else { x1 };
+            y0 = if y < y0 { y } else { y0 };
+            y1 = if y > y1 { y } else { y1 };
+            let d = ts[k] - t0;
+            let d = if finite { wrap(d) } else { 0.0 };
+            lo = if d < lo { d } else { lo };
+            hi = if d > hi { d } else { hi };
+        }
+        (self.x0, self.x1, self.y0, self.y1) = (x0, x1, y0, y1);
+        (self.lo, self.hi, self.finite) = (lo, hi, finite);
+    }
+}
+
 /// One block's bound: per landmark the direction from the block's centre,
 /// the cosine thresholds of the two levels and the dominance angles, in
 /// lanes of their own (structure of arrays) and grouped by class, so a
@@ -262,33 +337,34 @@ impl<const L: usize> BlockBound<L> {
         levels: &Levels,
         map: &Map<L>,
     ) -> bool {
-        // Candidates are `u16` indices (a map's ids are `u16` too).
-        if levels.is_off() || L > usize::from(u16::MAX) {
-            return false;
-        }
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
-        if len == 0 {
+        let mut spread = Spread::EMPTY;
+        spread.add(&xs[..len], &ys[..len], &ts[..len]);
+        self.build_from(&spread, levels, map)
+    }
+
+    /// The bound of every particle [`Spread::add`] has seen into `self`
+    /// (one block's, or the whole cloud's: the bound holds for any subset
+    /// of the particles it is built from); false when nothing is prunable.
+    pub(super) fn build_from(&mut self, spread: &Spread, levels: &Levels, map: &Map<L>) -> bool {
+        // Candidates are `u16` indices (a map's ids are `u16` too), with
+        // room for [`CloudCands`]' sentinels.
+        if levels.is_off() || L >= usize::from(u16::MAX) {
             return false;
         }
-        let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
-        let (mut x0, mut x1, mut y0, mut y1) = (xs[0], xs[0], ys[0], ys[0]);
-        let (mut lo, mut hi) = (0.0f32, 0.0f32);
-        let t0 = ts[0];
-        let mut finite = t0.is_finite();
-        for k in 0..len {
-            let (x, y) = (xs[k], ys[k]);
-            // Headings where `kernel::sin_cos` holds (the filter's are
-            // wrapped), positions in the plane.
-            finite &= x.is_finite() && y.is_finite() && math::abs(ts[k]) <= 2.0 * PI;
-            x0 = if x < x0 { x } else { x0 };
-            x1 = if x > x1 { x } else { x1 };
-            y0 = if y < y0 { y } else { y0 };
-            y1 = if y > y1 { y } else { y1 };
-            let d = ts[k] - t0;
-            let d = if finite { wrap(d) } else { 0.0 };
-            lo = if d < lo { d } else { lo };
-            hi = if d > hi { d } else { hi };
-        }
+        let Some(t0) = spread.t0 else {
+            return false;
+        };
+        let Spread {
+            x0,
+            x1,
+            y0,
+            y1,
+            lo,
+            hi,
+            finite,
+            ..
+        } = *spread;
         if !finite {
             return false;
         }
@@ -558,6 +634,92 @@ struct Kept<'a, const L: usize> {
     floor_b: f32,
 }
 
+/// Room for the cloud's candidates: half as many again as detections (a
+/// converged cloud keeps ~1.3 a detection; a pass that needs more falls
+/// back to a bound per block).
+const POOL: usize = MAX_DETECTIONS + MAX_DETECTIONS / 2;
+
+/// The candidates of a pass's class detections for the **whole cloud**:
+/// one bound from every particle ([`Spread`], [`BlockBound::build_from`])
+/// and one scan per detection, once a pass, where each block would
+/// otherwise build its own bound and scan it once a detection. The bound
+/// holds for every block (a subset of the cloud), so the pass's result is
+/// the exhaustive one, bit for bit, as with per-block bounds; it keeps a
+/// little more where a block is tighter than the cloud, which costs a
+/// sweep, not a bit. Off (every block bounds itself, as before) when the
+/// cloud is not prunable or its candidates do not fit the pool.
+pub(super) struct CloudCands {
+    /// The candidates (map indices), detection after detection.
+    pool: [u16; POOL],
+    /// Where each detection's run in `pool` ends (`u8`: `POOL` ≤ 255).
+    ends: [u8; MAX_DETECTIONS],
+    /// How many detections have runs (0: off).
+    len: usize,
+}
+
+const _: () = assert!(POOL <= u8::MAX as usize);
+
+impl CloudCands {
+    /// Off: every block builds its own bound.
+    pub(super) const OFF: CloudCands = CloudCands {
+        pool: [0; POOL],
+        ends: [0; MAX_DETECTIONS],
+        len: 0,
+    };
+
+    /// Whether a pass has the cloud's candidates.
+    pub(super) fn is_on(&self) -> bool {
+        self.len > 0
+    }
+
+    /// Detection `i`'s candidates for every particle of the cloud, in map
+    /// order (`None`: off, or `i` past the pass's detections).
+    #[inline]
+    pub(super) fn of(&self, i: usize) -> Option<&[u16]> {
+        if i >= self.len {
+            return None;
+        }
+        let end = usize::from(*self.ends.get(i)?);
+        let start = match i.checked_sub(1) {
+            Some(p) => usize::from(*self.ends.get(p)?),
+            None => 0,
+        };
+        self.pool.get(start..end)
+    }
+
+    /// The candidates of the detections `dets` (`Some((cz, sz, class))`
+    /// for a class detection, `None` for one that needs none) from the
+    /// cloud's `bound`; off when they do not fit.
+    pub(super) fn fill<const L: usize>(
+        &mut self,
+        bound: &BlockBound<L>,
+        levels: &Levels,
+        dets: impl Iterator<Item = Option<(f32, f32, Class)>>,
+    ) {
+        self.len = 0;
+        let mut cands = Vec::<u16, L>::new();
+        let mut end = 0usize;
+        for (i, d) in dets.enumerate() {
+            if let Some((cz, sz, class)) = d {
+                bound.candidates(bound.direction(cz, sz), class, levels, &mut cands);
+                let Some(run) = self.pool.get_mut(end..end + cands.len()) else {
+                    self.len = 0;
+                    return;
+                };
+                run.copy_from_slice(&cands);
+                end += cands.len();
+            }
+            let Some(e) = self.ends.get_mut(i) else {
+                self.len = 0;
+                return;
+            };
+            // `end ≤ POOL ≤ 255`.
+            *e = end as u8;
+            self.len = i + 1;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::config::FilterConfig;
@@ -770,6 +932,90 @@ mod tests {
             pruned_blocks * 4 > blocks,
             "{pruned_blocks} of {blocks} blocks pruned"
         );
+    }
+
+    #[test]
+    fn the_clouds_candidates_give_every_block_the_exhaustive_bits() {
+        // Clouds of several blocks (tight, with a straggler, spread), every
+        // block weighed with the candidates of the whole cloud against the
+        // exhaustive loop; and the cloud's bound does share (most tight
+        // clouds), not just fall back.
+        let mut r = XorShiftRng::seed_from_u64(17);
+        let (mut shared, mut clouds) = (0, 0);
+        for trial in 0..40 {
+            let map = random_map(&mut r, 40);
+            let truth = Pose::new(
+                uniform_in(&mut r, -40.0, 40.0),
+                uniform_in(&mut r, -40.0, 40.0),
+                uniform_in(&mut r, -3.1, 3.1),
+            );
+            let half = [PI, 0.785, 2.0][trial % 3];
+            let config = FilterConfig {
+                fov_half_rad: half,
+                class_confusion: [0.0, 0.1][trial % 2],
+                ..FilterConfig::default()
+            };
+            let dets = detections(&mut r, &map, truth, half);
+            let mut report = UpdateReport::default();
+            let assoc = associate(&dets, &map, &mut report);
+            let pass = Pass::new(
+                &config,
+                &assoc,
+                Lik::Robust(config.outlier_floor()),
+                map.bounds(),
+            );
+            let mut plain = Pass::new(
+                &config,
+                &assoc,
+                Lik::Robust(config.outlier_floor()),
+                map.bounds(),
+            );
+            plain.prune = Levels::OFF;
+            for (sxy, sth) in [(0.01, 0.003), (0.05, 0.01), (0.3, 0.05), (8.0, 1.0)] {
+                let n = 64 * 3 + (uniform_in(&mut r, 0.0, 63.99) as usize);
+                let [mut xs, mut ys, mut ts] = block(&mut r, truth, n, sxy, sth);
+                if trial % 4 == 1 {
+                    // A straggler in the last block.
+                    xs[n - 1] += 1.5;
+                    ys[n - 1] -= 0.7;
+                    ts[n - 1] = wrap(ts[n - 1] + 0.2);
+                }
+                let mut spread = Spread::EMPTY;
+                let mut buf = BlockBuf::new();
+                for s in (0..n).step_by(BLOCK) {
+                    let e = (s + BLOCK).min(n);
+                    spread.add(&xs[s..e], &ys[s..e], &ts[s..e]);
+                }
+                clouds += 1;
+                if buf.bound.build_from(&spread, &pass.prune, &map) {
+                    buf.cloud.fill(
+                        &buf.bound,
+                        &pass.prune,
+                        pass.dets.iter().map(|&(cz, sz, t)| match t {
+                            Target::Class(c) => Some((cz, sz, c)),
+                            Target::Known { .. } => None,
+                        }),
+                    );
+                }
+                shared += usize::from(buf.cloud.is_on());
+                for s in (0..n).step_by(BLOCK) {
+                    let e = (s + BLOCK).min(n);
+                    let (xs, ys, ts) = (&xs[s..e], &ys[s..e], &ts[s..e]);
+                    block_log_likelihoods(xs, ys, ts, &pass, &map, &mut buf);
+                    let reference = exhaustive_reference(xs, ys, ts, &plain, &map);
+                    for (k, r) in reference.iter().enumerate() {
+                        assert_eq!(
+                            buf.ll[k].to_bits(),
+                            r.to_bits(),
+                            "trial {trial}, spread {sxy}, block at {s}: particle {k}: {} vs {}",
+                            buf.ll[k],
+                            r
+                        );
+                    }
+                }
+            }
+        }
+        assert!(shared * 2 > clouds, "{shared} of {clouds} clouds shared");
     }
 
     #[test]
