@@ -48,7 +48,7 @@ use super::lanes::BLOCK;
 use crate::geometry::wrap;
 use crate::hal::MAX_DETECTIONS;
 use crate::map::{Class, Map};
-use crate::math::{self, kernel, PI};
+use crate::math::{self, kernel, PI, TAU};
 use heapless::Vec;
 
 /// Safety margin of the angular bound, radians (0.057°): f32 rounding of
@@ -211,8 +211,8 @@ pub(super) struct Spread {
     t0: Option<f32>,
     lo: f32,
     hi: f32,
-    /// Every position in the plane and every heading where
-    /// `kernel::sin_cos` holds (the filter's are wrapped).
+    /// Every position in the plane and every heading in `[−π, π]` (the
+    /// filter's are wrapped).
     finite: bool,
 }
 
@@ -237,13 +237,7 @@ impl Spread {
             return;
         }
         let (xs, ys, ts) = (&xs[..len], &ys[..len], &ts[..len]);
-        let t0 = match self.t0 {
-            Some(t0) => t0,
-            None => {
-                self.finite &= ts[0].is_finite();
-                *self.t0.insert(ts[0])
-            }
-        };
+        let t0 = *self.t0.get_or_insert(ts[0]);
         let Spread {
             mut x0,
             mut x1,
@@ -255,14 +249,25 @@ impl Spread {
             ..
         } = *self;
         for k in 0..len {
-            let (x, y) = (xs[k], ys[k]);
-            finite &= x.is_finite() && y.is_finite() && math::abs(ts[k]) <= 2.0 * PI;
+            let (x, y, t) = (xs[k], ys[k], ts[k]);
+            // Branch-free, so it vectorises (it runs over the whole cloud
+            // once a pass): finite positions (`x − x` is NaN for ±inf and
+            // NaN) and headings in `[−π, π]`, so a difference is within
+            // `±2π` and one turn wraps it (a NaN or an unwrapped heading
+            // turns the bound off: `finite` is false).
+            finite &= (x - x == 0.0) & (y - y == 0.0) & (math::abs(t) <= PI);
             x0 = if x < x0 { x } else { x0 };
             x1 = if x > x1 { x } else { x1 };
             y0 = if y < y0 { y } else { y0 };
             y1 = if y > y1 { y } else { y1 };
-            let d = ts[k] - t0;
-            let d = if finite { wrap(d) } else { 0.0 };
+            let d = t - t0;
+            let d = if d > PI {
+                d - TAU
+            } else if d < -PI {
+                d + TAU
+            } else {
+                d
+            };
             lo = if d < lo { d } else { lo };
             hi = if d > hi { d } else { hi };
         }
@@ -328,7 +333,9 @@ impl<const L: usize> BlockBound<L> {
 
     /// [`Self::new`] in place: the bound of the block `xs`, `ys`, `ts`
     /// into `self`; false when nothing is prunable (run the exhaustive
-    /// loop; `self` then holds nothing of use).
+    /// loop; `self` then holds nothing of use). Not inlined: it runs once
+    /// a block at most, and only where the cloud's bound is off.
+    #[inline(never)]
     pub(super) fn build(
         &mut self,
         xs: &[f32],
