@@ -384,43 +384,64 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     // false: exhaustive).
     let mut built: Option<bool> = None;
     let mut cands: Vec<u16, L> = Vec::new();
+    let all_round = fov.is_all_round();
+    let lms = map.landmarks();
+    // A detection scored by the known sweep: a known one, or (all round,
+    // with the scaled form) a class detection the cloud's bound leaves one
+    // landmark of its own class, whose class term is then the known term
+    // of that landmark bit for bit (see [`class_sweep`]).
+    let as_known = |j: usize| -> Option<KnownDet> {
+        let &(cz, sz, target) = dets.get(j)?;
+        let (lx, ly) = match target {
+            Target::Known { x, y } => (x, y),
+            Target::Class(class) => {
+                if pass.behind_floors.is_none() || !all_round {
+                    return None;
+                }
+                let &[c] = buf.cloud.of(j)? else {
+                    return None;
+                };
+                let lm = lms.get(usize::from(c))?;
+                if lm.class != class {
+                    return None;
+                }
+                (lm.x, lm.y)
+            }
+        };
+        Some(KnownDet {
+            cz: cz * dir_scale,
+            sz: sz * dir_scale,
+            lx,
+            ly,
+        })
+    };
     let mut i = 0;
     while i < dets.len() {
+        if let Some(a) = as_known(i) {
+            // Up to four known detections in one sweep: fewer loads and
+            // stores, and each particle still adds its terms in detection
+            // order (the same bits).
+            i += 1;
+            if pass.behind_floors.is_none() {
+                // The plain form (a very wide bearing σ): one at a time.
+                known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
+            } else if let (Some(b), Some(c), Some(d)) =
+                (as_known(i), as_known(i + 1), as_known(i + 2))
+            {
+                i += 3;
+                known_sweep::<true, 4>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
+            } else if let Some(b) = as_known(i) {
+                i += 1;
+                known_sweep::<true, 2>(xs, ys, cs, sn, acc, [a, b], &kc);
+            } else {
+                known_sweep::<true, 1>(xs, ys, cs, sn, acc, [a], &kc);
+            }
+            continue;
+        }
         let (cz, sz, target) = dets[i];
         i += 1;
         match target {
-            Target::Known { x: lx, y: ly } => {
-                // Up to four known detections in one sweep: fewer loads and
-                // stores, and each particle still adds its terms in
-                // detection order (the same bits).
-                let known = |j: usize| match dets.get(j) {
-                    Some(&(cz, sz, Target::Known { x: lx, y: ly })) => Some(KnownDet {
-                        cz: cz * dir_scale,
-                        sz: sz * dir_scale,
-                        lx,
-                        ly,
-                    }),
-                    _ => None,
-                };
-                let a = KnownDet {
-                    cz: cz * dir_scale,
-                    sz: sz * dir_scale,
-                    lx,
-                    ly,
-                };
-                if pass.behind_floors.is_none() {
-                    // The plain form (a very wide bearing σ): one at a time.
-                    known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
-                } else if let (Some(b), Some(c), Some(d)) = (known(i), known(i + 1), known(i + 2)) {
-                    i += 3;
-                    known_sweep::<true, 4>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
-                } else if let Some(b) = known(i) {
-                    i += 1;
-                    known_sweep::<true, 2>(xs, ys, cs, sn, acc, [a, b], &kc);
-                } else {
-                    known_sweep::<true, 1>(xs, ys, cs, sn, acc, [a], &kc);
-                }
-            }
+            Target::Known { .. } => {}
             Target::Class(class) => {
                 // Skips only landmarks that cannot change the term for any
                 // particle of the block (`filter::prune`'s invariant, which
@@ -437,7 +458,6 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     }
                     None => None,
                 };
-                let lms = map.landmarks();
                 let n = list.map_or(lms.len(), <[u16]>::len);
                 // The landmarks scored, in map order: position and class term.
                 let scored = |c: usize| {
@@ -468,51 +488,91 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     floor,
                     // None in view: as bad as the worst innovation.
                     worst: -2.0 * inv2var,
+                    scaled: KnownDet {
+                        cz: cz * dir_scale,
+                        sz: sz * dir_scale,
+                        lx: 0.0,
+                        ly: 0.0,
+                    },
+                    kc,
                 };
-                let all_round = fov.is_all_round();
                 let floored = cc.worst <= floor;
+                let scaled = pass.behind_floors.is_some();
                 let mut done = 0;
+                if let (true, true, 2, 2, Some(t1), Some(t2)) =
+                    (scaled, all_round, n, m, scored(0), scored(1))
+                {
+                    let b = (xs, ys, &*cs, &*sn, &mut *acc, &mut *best);
+                    class_pair_sweep(b, [t1, t2], &cc);
+                    continue;
+                }
                 for c in 0..n {
                     let Some(t) = scored(c) else { continue };
                     done += 1;
                     let b = (xs, ys, &*cs, &*sn, &mut *acc, &mut *best);
-                    // `WORST_FLOORED` matters to the last sweep only.
-                    match (all_round, floored, done == 1, done == m) {
-                        (true, true, true, true) => {
-                            class_sweep::<true, true, true, true>(b, t, &cc)
+                    // `WORST_FLOORED` matters to the last sweep only, and
+                    // holds whenever the scaled form does (`inv2var ≥
+                    // −floor`, so `worst = −2·inv2var ≤ floor`).
+                    match (scaled, all_round, floored, done == 1, done == m) {
+                        (true, true, _, true, true) => {
+                            class_sweep::<true, true, true, true, true>(b, t, &cc)
                         }
-                        (true, false, true, true) => {
-                            class_sweep::<true, false, true, true>(b, t, &cc)
+                        (true, true, _, true, false) => {
+                            class_sweep::<true, true, true, true, false>(b, t, &cc)
                         }
-                        (true, _, true, false) => {
-                            class_sweep::<true, false, true, false>(b, t, &cc)
+                        (true, true, _, false, true) => {
+                            class_sweep::<true, true, true, false, true>(b, t, &cc)
                         }
-                        (true, true, false, true) => {
-                            class_sweep::<true, true, false, true>(b, t, &cc)
+                        (true, true, _, false, false) => {
+                            class_sweep::<true, true, true, false, false>(b, t, &cc)
                         }
-                        (true, false, false, true) => {
-                            class_sweep::<true, false, false, true>(b, t, &cc)
+                        (true, false, _, true, true) => {
+                            class_sweep::<true, false, true, true, true>(b, t, &cc)
                         }
-                        (true, _, false, false) => {
-                            class_sweep::<true, false, false, false>(b, t, &cc)
+                        (true, false, _, true, false) => {
+                            class_sweep::<true, false, true, true, false>(b, t, &cc)
                         }
-                        (false, true, true, true) => {
-                            class_sweep::<false, true, true, true>(b, t, &cc)
+                        (true, false, _, false, true) => {
+                            class_sweep::<true, false, true, false, true>(b, t, &cc)
                         }
-                        (false, false, true, true) => {
-                            class_sweep::<false, false, true, true>(b, t, &cc)
+                        (true, false, _, false, false) => {
+                            class_sweep::<true, false, true, false, false>(b, t, &cc)
                         }
-                        (false, _, true, false) => {
-                            class_sweep::<false, false, true, false>(b, t, &cc)
+                        (false, true, true, true, true) => {
+                            class_sweep::<false, true, true, true, true>(b, t, &cc)
                         }
-                        (false, true, false, true) => {
-                            class_sweep::<false, true, false, true>(b, t, &cc)
+                        (false, true, false, true, true) => {
+                            class_sweep::<false, true, false, true, true>(b, t, &cc)
                         }
-                        (false, false, false, true) => {
-                            class_sweep::<false, false, false, true>(b, t, &cc)
+                        (false, true, _, true, false) => {
+                            class_sweep::<false, true, false, true, false>(b, t, &cc)
                         }
-                        (false, _, false, false) => {
-                            class_sweep::<false, false, false, false>(b, t, &cc)
+                        (false, true, true, false, true) => {
+                            class_sweep::<false, true, true, false, true>(b, t, &cc)
+                        }
+                        (false, true, false, false, true) => {
+                            class_sweep::<false, true, false, false, true>(b, t, &cc)
+                        }
+                        (false, true, _, false, false) => {
+                            class_sweep::<false, true, false, false, false>(b, t, &cc)
+                        }
+                        (false, false, true, true, true) => {
+                            class_sweep::<false, false, true, true, true>(b, t, &cc)
+                        }
+                        (false, false, false, true, true) => {
+                            class_sweep::<false, false, false, true, true>(b, t, &cc)
+                        }
+                        (false, false, _, true, false) => {
+                            class_sweep::<false, false, false, true, false>(b, t, &cc)
+                        }
+                        (false, false, true, false, true) => {
+                            class_sweep::<false, false, true, false, true>(b, t, &cc)
+                        }
+                        (false, false, false, false, true) => {
+                            class_sweep::<false, false, false, false, true>(b, t, &cc)
+                        }
+                        (false, false, _, false, false) => {
+                            class_sweep::<false, false, false, false, false>(b, t, &cc)
                         }
                     }
                 }
@@ -550,6 +610,10 @@ struct ClassConsts {
     floor: f32,
     /// The term when no landmark is in view.
     worst: f32,
+    /// The scaled form's bearing unit vector (times `√inv2var`; its
+    /// landmark unused) and constants, as the known sweep takes them.
+    scaled: KnownDet,
+    kc: KnownConsts,
 }
 
 /// A block's lanes for [`class_sweep`]: positions, heading unit vectors,
@@ -572,8 +636,19 @@ type SweepLanes<'a> = (
 /// "best over the landmarks, then the floor" bit for bit, with no store and
 /// reload of `best` when a detection has one candidate (the common case
 /// once `filter::prune` has pruned), and no view test all round.
+///
+/// With `SCALED` (the pass's `behind_floors`: a landmark behind the
+/// measured direction always scores the floor) the term is `class_ll −
+/// min(p, −floor)` with `p` the known sweep's scaled penalty
+/// ([`known_penalty`]): the same function of the innovation up to
+/// rounding, floored alike. A detection of one landmark of its own class
+/// then adds `0 − min(p, −floor) ≥ floor`, which is the known term of that
+/// landmark bit for bit (`acc + (0 − q) = acc − q` with `q ≥ +0`, and
+/// `acc` never `−0`), so [`block_log_likelihoods`] sweeps it with the
+/// known ones.
 #[inline(always)]
 fn class_sweep<
+    const SCALED: bool,
     const ALL_ROUND: bool,
     const WORST_FLOORED: bool,
     const FIRST: bool,
@@ -591,19 +666,24 @@ fn class_sweep<
         &sn[..len],
         &mut best[..len],
     );
+    let lm = KnownDet {
+        lx: t.lx,
+        ly: t.ly,
+        ..k.scaled
+    };
     for i in 0..len {
         let (dx, dy) = (t.lx - xs[i], t.ly - ys[i]);
-        let ux = cs[i] * k.cz - sn[i] * k.sz;
-        let uy = sn[i] * k.cz + cs[i] * k.sz;
-        let g = innovation_sq(ux, uy, dx, dy);
         let seen = ALL_ROUND
             || k.fov
                 .contains_direction(cs[i] * dx + sn[i] * dy, dx * dx + dy * dy);
-        let v = if seen {
-            t.class_ll - k.inv2var * g
+        let term = if SCALED {
+            t.class_ll - known_penalty::<true>(cs[i], sn[i], xs[i], ys[i], lm, &k.kc)
         } else {
-            f32::NEG_INFINITY
+            let ux = cs[i] * k.cz - sn[i] * k.sz;
+            let uy = sn[i] * k.cz + cs[i] * k.sz;
+            t.class_ll - k.inv2var * innovation_sq(ux, uy, dx, dy)
         };
+        let v = if seen { term } else { f32::NEG_INFINITY };
         if FIRST && LAST && WORST_FLOORED {
             // `max(v, -inf)`, `-inf` → `worst`, then `max(·, floor)`: with
             // `worst ≤ floor`, a NaN or `-inf` term gives `floor` either
@@ -627,6 +707,30 @@ fn class_sweep<
                 best[i] = b;
             }
         }
+    }
+}
+
+/// A class detection with two candidates, all round in the scaled form,
+/// in one sweep: the measured direction rotated once for both, and no
+/// store and reload of the running best. The same operations, particle by
+/// particle, as [`class_sweep`]'s first and last sweeps of the two, so the
+/// same bits.
+#[inline(always)]
+fn class_pair_sweep(
+    (xs, ys, cs, sn, acc, _): SweepLanes<'_>,
+    [t1, t2]: [ClassCand; 2],
+    k: &ClassConsts,
+) {
+    let len = acc.len();
+    let (xs, ys, cs, sn) = (&xs[..len], &ys[..len], &cs[..len], &sn[..len]);
+    let (cz, sz, nf) = (k.scaled.cz, k.scaled.sz, k.kc.neg_floor);
+    for i in 0..len {
+        let ux = cs[i] * cz - sn[i] * sz;
+        let uy = sn[i] * cz + cs[i] * sz;
+        let v1 = t1.class_ll - scaled_penalty_to(ux, uy, t1.lx - xs[i], t1.ly - ys[i], nf);
+        let v2 = t2.class_ll - scaled_penalty_to(ux, uy, t2.lx - xs[i], t2.ly - ys[i], nf);
+        let b = kernel::max(v2, kernel::max(v1, f32::NEG_INFINITY));
+        acc[i] += kernel::max(b, k.floor);
     }
 }
 
@@ -661,17 +765,23 @@ pub(super) fn known_penalty<const BEHIND_FLOORS: bool>(
     let ux = c * d.cz - s * d.sz;
     let uy = s * d.cz + c * d.sz;
     if BEHIND_FLOORS {
-        let (dx, dy) = (d.lx - x, d.ly - y);
-        let dot = ux * dx + uy * dy;
-        let cross = ux * dy - uy * dx;
-        let r2 = dx * dx + dy * dy;
-        lanes::scaled_penalty(dot > 0.0, cross, r2, k.neg_floor)
+        scaled_penalty_to(ux, uy, d.lx - x, d.ly - y, k.neg_floor)
     } else {
         kernel::min(
             k.inv2var * innovation_sq(ux, uy, d.lx - x, d.ly - y),
             k.neg_floor,
         )
     }
+}
+
+/// [`known_penalty`]'s scaled form from the measured direction `u`
+/// (scaled by `√inv2var`) and the offset `d` to the landmark.
+#[inline(always)]
+fn scaled_penalty_to(ux: f32, uy: f32, dx: f32, dy: f32, neg_floor: f32) -> f32 {
+    let dot = ux * dx + uy * dy;
+    let cross = ux * dy - uy * dx;
+    let r2 = dx * dx + dy * dy;
+    lanes::scaled_penalty(dot > 0.0, cross, r2, neg_floor)
 }
 
 /// The pass constants [`known_penalty`] needs.

@@ -250,12 +250,13 @@ impl Spread {
         } = *self;
         for k in 0..len {
             let (x, y, t) = (xs[k], ys[k], ts[k]);
-            // Branch-free, so it vectorises (it runs over the whole cloud
-            // once a pass): finite positions (`x − x` is NaN for ±inf and
-            // NaN) and headings in `[−π, π]`, so a difference is within
-            // `±2π` and one turn wraps it (a NaN or an unwrapped heading
-            // turns the bound off: `finite` is false).
-            finite &= (x - x == 0.0) & (y - y == 0.0) & (math::abs(t) <= PI);
+            // Branch-free (it runs over the whole cloud once a pass):
+            // finite positions and headings in `[−π, π]`, so a difference
+            // is within `±2π` and one turn wraps it (a NaN or an unwrapped
+            // heading turns the bound off: `finite` is false).
+            finite &= (math::abs(x) < f32::INFINITY)
+                & (math::abs(y) < f32::INFINITY)
+                & (math::abs(t) <= PI);
             x0 = if x < x0 { x } else { x0 };
             x1 = if x > x1 { x } else { x1 };
             y0 = if y < y0 { y } else { y0 };
@@ -827,13 +828,24 @@ mod tests {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                     let ux = cs[k] * cz - sn[k] * sz;
                     let uy = sn[k] * cz + cs[k] * sz;
-                    let g = innovation_sq(ux, uy, dx, dy);
-                    let seen = fov.contains_direction(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
-                    let v = if seen {
-                        class_ll - inv2var * g
-                    } else {
-                        f32::NEG_INFINITY
+                    let term = match pass.behind_floors {
+                        // The scaled form: the known sweep's penalty.
+                        Some(scale) => {
+                            let (cz, sz) = (cz * scale, sz * scale);
+                            let ux = cs[k] * cz - sn[k] * sz;
+                            let uy = sn[k] * cz + cs[k] * sz;
+                            let (dot, cross) = (ux * dx + uy * dy, ux * dy - uy * dx);
+                            let p = if dot > 0.0 {
+                                cross * cross / (dx * dx + dy * dy)
+                            } else {
+                                f32::INFINITY
+                            };
+                            class_ll - kernel::min(p, -floor)
+                        }
+                        None => class_ll - inv2var * innovation_sq(ux, uy, dx, dy),
                     };
+                    let seen = fov.contains_direction(cs[k] * dx + sn[k] * dy, dx * dx + dy * dy);
+                    let v = if seen { term } else { f32::NEG_INFINITY };
                     best[k] = kernel::max(v, best[k]);
                 }
             }
