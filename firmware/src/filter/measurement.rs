@@ -135,8 +135,12 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             spread.add(xs, ys, ts);
         }
         if buf.bound.build_from(&spread, &pass.prune, map) {
+            // All round in the scaled form, one landmark of a detection's
+            // own class is its known term ([`class_sweep`]).
+            let known_like = pass.behind_floors.is_some() && pass.fov.is_all_round();
+            let dets = pass.dets.iter().map(class);
             buf.cloud
-                .fill(&buf.bound, &pass.prune, pass.dets.iter().map(class));
+                .fill(&buf.bound, &pass.prune, dets, map, known_like);
         }
     }
 }
@@ -386,25 +390,15 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     let mut cands: Vec<u16, L> = Vec::new();
     let all_round = fov.is_all_round();
     let lms = map.landmarks();
-    // A detection scored by the known sweep: a known one, or (all round,
-    // with the scaled form) a class detection the cloud's bound leaves one
-    // landmark of its own class, whose class term is then the known term
-    // of that landmark bit for bit (see [`class_sweep`]).
+    // A detection scored by the known sweep: a known one, or a class
+    // detection whose term is the known term of one landmark
+    // ([`CloudCands::single`]).
     let as_known = |j: usize| -> Option<KnownDet> {
         let &(cz, sz, target) = dets.get(j)?;
         let (lx, ly) = match target {
             Target::Known { x, y } => (x, y),
-            Target::Class(class) => {
-                if pass.behind_floors.is_none() || !all_round {
-                    return None;
-                }
-                let &[c] = buf.cloud.of(j)? else {
-                    return None;
-                };
-                let lm = lms.get(usize::from(c))?;
-                if lm.class != class {
-                    return None;
-                }
+            Target::Class(_) => {
+                let lm = lms.get(buf.cloud.single(j)?)?;
                 (lm.x, lm.y)
             }
         };

@@ -661,17 +661,26 @@ pub(super) struct CloudCands {
     pool: [u16; POOL],
     /// Where each detection's run in `pool` ends (`u8`: `POOL` ≤ 255).
     ends: [u8; MAX_DETECTIONS],
+    /// Each detection's one landmark (its map index), where its term is
+    /// that landmark's known term (`fill`'s `known_like`, one candidate,
+    /// of the detection's own class). [`NONE`]: none.
+    single: [u16; MAX_DETECTIONS],
     /// How many detections have runs (0: off).
     len: usize,
 }
 
 const _: () = assert!(POOL <= u8::MAX as usize);
 
+/// No landmark ([`CloudCands::single`]; a map index is below it: the
+/// bound is off for maps of `u16::MAX` landmarks or more).
+const NONE: u16 = u16::MAX;
+
 impl CloudCands {
     /// Off: every block builds its own bound.
     pub(super) const OFF: CloudCands = CloudCands {
         pool: [0; POOL],
         ends: [0; MAX_DETECTIONS],
+        single: [NONE; MAX_DETECTIONS],
         len: 0,
     };
 
@@ -695,16 +704,29 @@ impl CloudCands {
         self.pool.get(start..end)
     }
 
+    /// Detection `i`'s one landmark (its map index), when its term is that
+    /// landmark's known term.
+    #[inline(always)]
+    pub(super) fn single(&self, i: usize) -> Option<usize> {
+        let &j = self.single.get(i).filter(|_| i < self.len)?;
+        (j != NONE).then_some(usize::from(j))
+    }
+
     /// The candidates of the detections `dets` (`Some((cz, sz, class))`
     /// for a class detection, `None` for one that needs none) from the
-    /// cloud's `bound`; off when they do not fit.
+    /// cloud's `bound`; off when they do not fit. With `known_like` (the
+    /// class term of one own-class landmark is its known term), each
+    /// detection left one landmark of its own class is [`Self::single`].
     pub(super) fn fill<const L: usize>(
         &mut self,
         bound: &BlockBound<L>,
         levels: &Levels,
         dets: impl Iterator<Item = Option<(f32, f32, Class)>>,
+        map: &Map<L>,
+        known_like: bool,
     ) {
         self.len = 0;
+        self.single = [NONE; MAX_DETECTIONS];
         let mut cands = Vec::<u16, L>::new();
         let mut end = 0usize;
         for (i, d) in dets.enumerate() {
@@ -716,6 +738,15 @@ impl CloudCands {
                 };
                 run.copy_from_slice(&cands);
                 end += cands.len();
+                if let (true, &[c]) = (known_like, &cands[..]) {
+                    if let (Some(lm), Some(s)) =
+                        (map.landmarks().get(usize::from(c)), self.single.get_mut(i))
+                    {
+                        if lm.class == class {
+                            *s = c;
+                        }
+                    }
+                }
             }
             let Some(e) = self.ends.get_mut(i) else {
                 self.len = 0;
@@ -1014,6 +1045,8 @@ mod tests {
                             Target::Class(c) => Some((cz, sz, c)),
                             Target::Known { .. } => None,
                         }),
+                        &map,
+                        pass.behind_floors.is_some() && pass.fov.is_all_round(),
                     );
                 }
                 shared += usize::from(buf.cloud.is_on());
