@@ -491,7 +491,9 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     kc,
                 };
                 let floored = cc.worst <= floor;
-                let scaled = pass.behind_floors.is_some();
+                // The scaled form all round only: where a narrow view keeps
+                // detections off the known sweep, it would save nothing.
+                let scaled = pass.behind_floors.is_some() && all_round;
                 let mut done = 0;
                 if let (true, true, 2, 2, Some(t1), Some(t2)) =
                     (scaled, all_round, n, m, scored(0), scored(1))
@@ -508,29 +510,18 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                     // holds whenever the scaled form does (`inv2var ≥
                     // −floor`, so `worst = −2·inv2var ≤ floor`).
                     match (scaled, all_round, floored, done == 1, done == m) {
-                        (true, true, _, true, true) => {
+                        // (`scaled` implies `all_round`.)
+                        (true, _, _, true, true) => {
                             class_sweep::<true, true, true, true, true>(b, t, &cc)
                         }
-                        (true, true, _, true, false) => {
+                        (true, _, _, true, false) => {
                             class_sweep::<true, true, true, true, false>(b, t, &cc)
                         }
-                        (true, true, _, false, true) => {
+                        (true, _, _, false, true) => {
                             class_sweep::<true, true, true, false, true>(b, t, &cc)
                         }
-                        (true, true, _, false, false) => {
+                        (true, _, _, false, false) => {
                             class_sweep::<true, true, true, false, false>(b, t, &cc)
-                        }
-                        (true, false, _, true, true) => {
-                            class_sweep::<true, false, true, true, true>(b, t, &cc)
-                        }
-                        (true, false, _, true, false) => {
-                            class_sweep::<true, false, true, true, false>(b, t, &cc)
-                        }
-                        (true, false, _, false, true) => {
-                            class_sweep::<true, false, true, false, true>(b, t, &cc)
-                        }
-                        (true, false, _, false, false) => {
-                            class_sweep::<true, false, true, false, false>(b, t, &cc)
                         }
                         (false, true, true, true, true) => {
                             class_sweep::<false, true, true, true, true>(b, t, &cc)
@@ -631,8 +622,8 @@ type SweepLanes<'a> = (
 /// reload of `best` when a detection has one candidate (the common case
 /// once `filter::prune` has pruned), and no view test all round.
 ///
-/// With `SCALED` (the pass's `behind_floors`: a landmark behind the
-/// measured direction always scores the floor) the term is `class_ll −
+/// With `SCALED` (all round, and the pass's `behind_floors`: a landmark
+/// behind the measured direction always scores the floor) the term is `class_ll −
 /// min(p, −floor)` with `p` the known sweep's scaled penalty
 /// ([`known_penalty`]): the same function of the innovation up to
 /// rounding, floored alike. A detection of one landmark of its own class

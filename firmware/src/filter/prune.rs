@@ -859,8 +859,9 @@ mod tests {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                     let ux = cs[k] * cz - sn[k] * sz;
                     let uy = sn[k] * cz + cs[k] * sz;
-                    let term = match pass.behind_floors {
-                        // The scaled form: the known sweep's penalty.
+                    let term = match pass.behind_floors.filter(|_| fov.is_all_round()) {
+                        // The scaled form (all round): the known sweep's
+                        // penalty.
                         Some(scale) => {
                             let (cz, sz) = (cz * scale, sz * scale);
                             let ux = cs[k] * cz - sn[k] * sz;
