@@ -98,19 +98,87 @@ pub struct Fixed;
 
 impl sealed::Sealed for Fixed {}
 
-/// One block's `f32` views of fixed lanes.
-pub struct FixedViews {
-    x: [f32; BLOCK],
-    y: [f32; BLOCK],
-    t: [f32; BLOCK],
+/// One block's working arrays for the fixed lanes, one use at a time: the
+/// `f32` views the float code runs on (a pass with a class-only detection
+/// or the camera), or the particles' heading unit vectors, which the
+/// integer kernel computes once a block and the moments reuse (the node's
+/// 16 KB has no room for a second buffer on the weighing pass's stack).
+pub enum FixedViews {
+    Floats {
+        x: [f32; BLOCK],
+        y: [f32; BLOCK],
+        t: [f32; BLOCK],
+    },
+    /// `(sin θ, cos θ)` of each particle's heading, Q14
+    /// ([`sin_cos_q14_fine`]), and the kernel's squared innovations of one
+    /// detection ([`innovation_sq16`]).
+    Units {
+        s: [i32; BLOCK],
+        c: [i32; BLOCK],
+        sq: [u32; BLOCK],
+    },
 }
 
 impl Default for FixedViews {
     fn default() -> Self {
-        FixedViews {
+        FixedViews::Floats {
             x: [0.0; BLOCK],
             y: [0.0; BLOCK],
             t: [0.0; BLOCK],
+        }
+    }
+}
+
+impl FixedViews {
+    /// The `f32` views' arrays (switching to them if need be).
+    #[allow(clippy::type_complexity)]
+    fn floats(&mut self) -> (&mut [f32; BLOCK], &mut [f32; BLOCK], &mut [f32; BLOCK]) {
+        if let FixedViews::Units { .. } = self {
+            *self = FixedViews::default();
+        }
+        match self {
+            FixedViews::Floats { x, y, t } => (x, y, t),
+            FixedViews::Units { .. } => unreachable!("just switched"),
+        }
+    }
+
+    /// The heading unit vectors of `ts` (at most a block), computed here.
+    fn units(&mut self, ts: &[u32]) -> (&[i32], &[i32]) {
+        let (s, c, _) = self.units_and_squares(ts);
+        (s, c)
+    }
+
+    /// [`Self::units`] and the squared innovations' array beside them.
+    #[allow(clippy::type_complexity)]
+    fn units_and_squares(&mut self, ts: &[u32]) -> (&[i32], &[i32], &mut [u32]) {
+        let (s, c, sq) = self.unit_arrays();
+        let len = ts.len().min(BLOCK);
+        for k in 0..len {
+            (s[k], c[k]) = sin_cos_q14_fine(ts[k]);
+        }
+        (&s[..len], &c[..len], &mut sq[..len])
+    }
+
+    /// The unit vectors [`Self::units`] computed last (of a block, or
+    /// zeros if none).
+    fn computed_units(&mut self) -> (&[i32], &[i32]) {
+        let (s, c, _) = self.unit_arrays();
+        (s, c)
+    }
+
+    /// The [`FixedViews::Units`] arrays (switching to them if need be).
+    #[allow(clippy::type_complexity)]
+    fn unit_arrays(&mut self) -> (&mut [i32; BLOCK], &mut [i32; BLOCK], &mut [u32; BLOCK]) {
+        if let FixedViews::Floats { .. } = self {
+            *self = FixedViews::Units {
+                s: [0; BLOCK],
+                c: [0; BLOCK],
+                sq: [0; BLOCK],
+            };
+        }
+        match self {
+            FixedViews::Units { s, c, sq } => (s, c, sq),
+            FixedViews::Floats { .. } => unreachable!("just switched"),
         }
     }
 }
@@ -219,19 +287,44 @@ impl FixedPass {
         }
     }
 
+    /// `out[k] −= penalty(sq[k])`, the pass's branch on `s1` taken once,
+    /// not per particle.
+    #[inline(always)]
+    fn subtract_penalties(&self, sq: &[u32], out: &mut [u32]) {
+        if self.s1 <= 8 {
+            for (o, q) in out.iter_mut().zip(sq) {
+                *o = o.wrapping_sub(self.penalty_of::<true>(*q) as u32);
+            }
+        } else {
+            for (o, q) in out.iter_mut().zip(sq) {
+                *o = o.wrapping_sub(self.penalty_of::<false>(*q) as u32);
+            }
+        }
+    }
+
     /// The penalty of the squared innovation `sq` ([`innovation_sq16`]),
     /// Q12 nats: exact to a unit below `sq < 2¹⁶`; above, `sq >> s1` in 32
     /// bits while that keeps 8 bits (relative error ≤ 2⁻⁸; with a floor, as
     /// in the full update, `s1` is about 5), else in 64 (a stage without a
     /// floor, whose cap is at `2 − sin² e = 2`).
-    #[inline(always)]
+    #[cfg(test)]
     fn penalty(&self, sq: u32) -> i32 {
+        if self.s1 <= 8 {
+            self.penalty_of::<true>(sq)
+        } else {
+            self.penalty_of::<false>(sq)
+        }
+    }
+
+    /// [`Self::penalty`] for `SHORT = s1 ≤ 8`.
+    #[inline(always)]
+    fn penalty_of<const SHORT: bool>(&self, sq: u32) -> i32 {
         let shift = self.s1 + self.s2;
         if sq >= self.lim {
             self.cap
         } else if sq < self.exact_below {
             ((sq * self.k) >> shift) as i32
-        } else if self.s1 <= 8 {
+        } else if SHORT {
             (((sq >> self.s1) * self.k) >> self.s2) as i32
         } else {
             ((u64::from(sq) * u64::from(self.k)) >> shift) as i32
@@ -296,12 +389,13 @@ impl Arith for Fixed {
         buf: &'a mut FixedViews,
     ) -> (&'a [f32], &'a [f32], &'a [f32]) {
         let len = xs.len().min(ys.len()).min(ts.len()).min(BLOCK);
+        let (x, y, t) = buf.floats();
         for k in 0..len {
-            buf.x[k] = Self::pos_f32(xs[k]);
-            buf.y[k] = Self::pos_f32(ys[k]);
-            buf.t[k] = Self::angle_f32(ts[k]);
+            x[k] = Self::pos_f32(xs[k]);
+            y[k] = Self::pos_f32(ys[k]);
+            t[k] = Self::angle_f32(ts[k]);
         }
-        (&buf.x[..len], &buf.y[..len], &buf.t[..len])
+        (&x[..len], &y[..len], &t[..len])
     }
 
     fn predict(xs: &mut [I16F16], ys: &mut [I16F16], ts: &mut [u32], m: MotionStep) {
@@ -365,20 +459,24 @@ impl Arith for Fixed {
             }
             return;
         }
-        for k in 0..len {
-            let (x, y, th) = (xs[k].to_bits(), ys[k].to_bits(), ts[k]);
-            // The heading's unit vector once, each measured direction
-            // (heading plus bearing) from it by one rotation.
-            let (st, ct) = sin_cos_q14_fine(th);
-            let mut acc = 0i32;
-            for d in &prep.dets {
+        // The detections outermost, so a detection's constants stay in
+        // registers while the block streams past; each particle's unit
+        // vector once a block, each measured direction (heading plus
+        // bearing) from it by one rotation. Each particle sums its terms in
+        // detection order, as a particle-outer loop would.
+        let (xs, ys) = (&xs[..len], &ys[..len]);
+        let (ss, cs, sqs) = view.units_and_squares(&ts[..len]);
+        out.fill(0);
+        for d in &prep.dets {
+            let lanes = xs.iter().zip(ys).zip(ss.iter().zip(cs));
+            for (q, ((x, y), (&st, &ct))) in sqs.iter_mut().zip(lanes) {
                 let u = ((ct * d.cz - st * d.sz) >> 14, (st * d.cz + ct * d.sz) >> 14);
                 // |lx − x| < 2²⁸ (both within ±2¹¹ m).
-                let dx = d.lx.wrapping_sub(x);
-                let dy = d.ly.wrapping_sub(y);
-                acc -= prep.penalty(innovation_sq16(u, dx, dy));
+                let dx = d.lx.wrapping_sub(x.to_bits());
+                let dy = d.ly.wrapping_sub(y.to_bits());
+                *q = innovation_sq16(u, dx, dy);
             }
-            out[k] = acc as u32;
+            prep.subtract_penalties(sqs, out);
         }
     }
 
@@ -402,7 +500,13 @@ impl Arith for Fixed {
         for k in 0..len {
             v[k] = weights::add(ws[k], out[k] as i32);
         }
-        let (bmax, sums) = weights::block_moments(&v[..len], lanes.0, lanes.1, lanes.2, origin);
+        // The integer kernel has left the heading unit vectors in `view`.
+        let units = if prep.integer {
+            view.computed_units()
+        } else {
+            view.units(lanes.2)
+        };
+        let (bmax, sums) = weights::block_moments(&v[..len], lanes, units, origin);
         WeighedBlock {
             bmax: Self::logw_f32(bmax),
             sums,
@@ -414,12 +518,13 @@ impl Arith for Fixed {
     }
 
     fn estimate_block(
-        (xs, ys, ts): (&[I16F16], &[I16F16], &[u32]),
+        lanes: (&[I16F16], &[I16F16], &[u32]),
         ws: &[i32],
-        _: &mut FixedViews,
+        view: &mut FixedViews,
         origin: Pose,
     ) -> (f32, [f32; MOMENTS]) {
-        let (bmax, sums) = weights::block_moments(ws, xs, ys, ts, origin);
+        let units = view.units(lanes.2);
+        let (bmax, sums) = weights::block_moments(ws, lanes, units, origin);
         (Self::logw_f32(bmax), sums)
     }
 
@@ -575,21 +680,14 @@ const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 /// detection.)
 #[inline(always)]
 pub fn innovation_sq16((c, s): (i32, i32), dx: i32, dy: i32) -> u32 {
-    let m = dx.unsigned_abs() | dy.unsigned_abs();
-    let t = m >> 16;
+    let t = (dx.unsigned_abs() | dy.unsigned_abs()) >> 16;
     let (dx, dy) = if t.wrapping_sub(1) < 255 {
         // The usual case, a landmark 1 to 256 m off (bits 17 to 24): the
         // shift down is the top byte's bit count, `top_bit(m) − 16`.
-        let down = u32::from(BITS[(t & 0xFF) as usize]);
+        let down = u32::from(BITS[usize::from(t as u8)]);
         (dx >> down, dy >> down)
     } else {
-        let bits = top_bit(m) as i32;
-        if bits > 16 {
-            (dx >> (bits - 16), dy >> (bits - 16))
-        } else {
-            let up = (16 - bits).min(31) as u32;
-            (dx << up, dy << up)
-        }
+        normalise_far_or_near(dx, dy)
     };
     // Each product under 2³⁰, so neither sum overflows.
     let fine = c * dy - s * dx;
@@ -605,6 +703,21 @@ pub fn innovation_sq16((c, s): (i32, i32), dx: i32, dy: i32) -> u32 {
         sq
     } else {
         SQ16_TWO.saturating_sub(sq)
+    }
+}
+
+/// [`innovation_sq16`]'s `(dx, dy)` shifted so the larger is in `[2¹⁵,
+/// 2¹⁶)`, for a landmark under 1 m or over 256 m off: out of line, so the
+/// kernel's usual case keeps its registers.
+#[cold]
+#[inline(never)]
+fn normalise_far_or_near(dx: i32, dy: i32) -> (i32, i32) {
+    let bits = top_bit(dx.unsigned_abs() | dy.unsigned_abs()) as i32;
+    if bits > 16 {
+        (dx >> (bits - 16), dy >> (bits - 16))
+    } else {
+        let up = (16 - bits).min(31) as u32;
+        (dx << up, dy << up)
     }
 }
 

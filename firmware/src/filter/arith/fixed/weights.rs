@@ -15,7 +15,7 @@
 
 use super::super::super::config::Resampler;
 use super::super::super::lanes::MOMENTS;
-use super::{pos_bits, sin_cos_q14_fine, turns, I16F16, LL_FRAC};
+use super::{pos_bits, turns, I16F16, LL_FRAC};
 use crate::math::TAU;
 use crate::model::Pose;
 use rand_core::Rng;
@@ -115,7 +115,9 @@ fn shift_for(m: u32) -> u32 {
 
 /// A block's largest log-weight of `v` and the estimate's 13 sums of the
 /// weights `exp(v − max)` (as `moments::block_moments` orders them) about
-/// `origin`, for the fixed lanes of the same block.
+/// `origin`, for the fixed lanes of the same block and their headings'
+/// unit vectors `(sin, cos)` in Q14 ([`sin_cos_q14_fine`](super::sin_cos_q14_fine), which the
+/// kernel has computed once a block already).
 ///
 /// Weights in Q15; x, y offsets (I16F16 bits) and heading offsets (binary
 /// angles, wrapped for free) each shifted right by the least that brings
@@ -125,13 +127,14 @@ fn shift_for(m: u32) -> u32 {
 /// the block's end.
 pub(super) fn block_moments(
     v: &[i32],
-    xs: &[I16F16],
-    ys: &[I16F16],
-    ts: &[u32],
+    (xs, ys, ts): (&[I16F16], &[I16F16], &[u32]),
+    (ss, cs): (&[i32], &[i32]),
     origin: Pose,
 ) -> (i32, [f32; MOMENTS]) {
     let len = v.len().min(xs.len()).min(ys.len()).min(ts.len());
+    let len = len.min(ss.len()).min(cs.len());
     let (v, xs, ys, ts) = (&v[..len], &xs[..len], &ys[..len], &ts[..len]);
+    let (ss, cs) = (&ss[..len], &cs[..len]);
     let bmax = max_of(v.iter().copied());
     let mut out = [0.0f32; MOMENTS];
     if bmax == NONE {
@@ -154,7 +157,7 @@ pub(super) fn block_moments(
         let dx = xs[k].to_bits().wrapping_sub(x0) >> shx;
         let dy = ys[k].to_bits().wrapping_sub(y0) >> shy;
         let dt = (ts[k].wrapping_sub(t0) as i32) >> sht;
-        let (s, c) = sin_cos_q14_fine(ts[k]);
+        let (s, c) = (ss[k], cs[k]);
         let (wx, wy, wt) = (w * dx, w * dy, w * dt);
         let (hx, hy, ht) = (wx >> 15, wy >> 15, wt >> 15);
         a[0] += w;
