@@ -208,13 +208,11 @@ pub struct FixedPass {
     lim: u32,
     /// Q12 nats of the cap (the floor; without one, float's `2 · inv2var`).
     cap: i32,
-    /// The penalty is `((sq >> s1) · k) >> s2`.
+    /// The penalty below the cap is `((sq >> s1) · k) >> s2`: `lim >> s1`
+    /// under 2²² and `k` in `[2⁹, 2¹⁰)`, so the product fits 32 bits.
     k: u32,
     s1: u32,
     s2: u32,
-    /// `sq` below this (2¹⁶, or 0 where `s1 + s2 ≥ 32`) scores
-    /// `(sq · k) >> (s1 + s2)`: one compare in the kernel for two.
-    exact_below: u32,
 }
 
 impl FixedPass {
@@ -266,12 +264,12 @@ impl FixedPass {
         } else {
             lim_f as u32
         };
-        // lim >> s1 below 2¹⁶ and k in [2¹⁵, 2¹⁶): the product fits a u32
+        // lim >> s1 below 2²² and k in [2⁹, 2¹⁰): the product fits a u32
         // (a σ under 0.01° would want k larger; it saturates).
-        let s1 = 32 - (lim >> 16).leading_zeros();
+        let s1 = 32 - (lim >> 22).leading_zeros();
         let mut kf = per * (1u32 << LL_FRAC) as f32 * (1u64 << s1) as f32;
         let mut s2 = 0u32;
-        while kf < 32_768.0 && s2 < 31 {
+        while kf < 512.0 && s2 < 31 {
             kf *= 2.0;
             s2 += 1;
         }
@@ -280,54 +278,31 @@ impl FixedPass {
             dets: heapless::Vec::new(),
             lim,
             cap: (cap_nats * (1u32 << LL_FRAC) as f32) as i32,
-            k: kf.min(65_535.0) as u32,
+            k: kf.min(1_023.0) as u32,
             s1,
             s2,
-            exact_below: if s1 + s2 < 32 { 1 << 16 } else { 0 },
         }
     }
 
-    /// `out[k] −= penalty(sq[k])`, the pass's branch on `s1` taken once,
-    /// not per particle.
+    /// `out[k] −= penalty(sq[k])`.
     #[inline(always)]
     fn subtract_penalties(&self, sq: &[u32], out: &mut [u32]) {
-        if self.s1 <= 8 {
-            for (o, q) in out.iter_mut().zip(sq) {
-                *o = o.wrapping_sub(self.penalty_of::<true>(*q) as u32);
-            }
-        } else {
-            for (o, q) in out.iter_mut().zip(sq) {
-                *o = o.wrapping_sub(self.penalty_of::<false>(*q) as u32);
-            }
+        for (o, q) in out.iter_mut().zip(sq) {
+            *o = o.wrapping_sub(self.penalty(*q) as u32);
         }
     }
 
     /// The penalty of the squared innovation `sq` ([`innovation_sq16`]),
-    /// Q12 nats: exact to a unit below `sq < 2¹⁶`; above, `sq >> s1` in 32
-    /// bits while that keeps 8 bits (relative error ≤ 2⁻⁸; with a floor, as
-    /// in the full update, `s1` is about 5), else in 64 (a stage without a
-    /// floor, whose cap is at `2 − sin² e = 2`).
-    #[cfg(test)]
-    fn penalty(&self, sq: u32) -> i32 {
-        if self.s1 <= 8 {
-            self.penalty_of::<true>(sq)
-        } else {
-            self.penalty_of::<false>(sq)
-        }
-    }
-
-    /// [`Self::penalty`] for `SHORT = s1 ≤ 8`.
+    /// Q12 nats: `min(sq · per, cap)` in one 32-bit product, rounded down:
+    /// within 2⁻⁹ of itself (`k`'s bits), plus `sq >> s1`'s step (under
+    /// 2⁻²¹ of the cap: `lim >> s1 ≥ 2²¹`; without a floor, a cap of 820
+    /// nats at a 2° σ, 4·10⁻⁴ nats), plus a unit.
     #[inline(always)]
-    fn penalty_of<const SHORT: bool>(&self, sq: u32) -> i32 {
-        let shift = self.s1 + self.s2;
+    fn penalty(&self, sq: u32) -> i32 {
         if sq >= self.lim {
             self.cap
-        } else if sq < self.exact_below {
-            ((sq * self.k) >> shift) as i32
-        } else if SHORT {
-            (((sq >> self.s1) * self.k) >> self.s2) as i32
         } else {
-            ((u64::from(sq) * u64::from(self.k)) >> shift) as i32
+            (((sq >> self.s1) * self.k) >> self.s2) as i32
         }
     }
 }
@@ -467,14 +442,21 @@ impl Arith for Fixed {
         let (xs, ys) = (&xs[..len], &ys[..len]);
         let (ss, cs, sqs) = view.units_and_squares(&ts[..len]);
         out.fill(0);
+        let bounds = bounding_box(xs, ys);
         for d in &prep.dets {
+            // One shift for the block's offsets to this landmark (I16F16
+            // differences under 2²⁸: both within ±2¹¹ m).
+            let sh = block_shift(d.lx, d.ly, bounds);
             let lanes = xs.iter().zip(ys).zip(ss.iter().zip(cs));
             for (q, ((x, y), (&st, &ct))) in sqs.iter_mut().zip(lanes) {
                 let u = ((ct * d.cz - st * d.sz) >> 14, (st * d.cz + ct * d.sz) >> 14);
-                // |lx − x| < 2²⁸ (both within ±2¹¹ m).
                 let dx = d.lx.wrapping_sub(x.to_bits());
                 let dy = d.ly.wrapping_sub(y.to_bits());
-                *q = innovation_sq16(u, dx, dy);
+                *q = match innovation_sq_shifted(u, dx >> sh, dy >> sh) {
+                    Some(sq) => sq,
+                    // Under a quarter of the block's farthest offset.
+                    None => innovation_sq16(u, dx, dy),
+                };
             }
             prep.subtract_penalties(sqs, out);
         }
@@ -668,57 +650,88 @@ const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 /// interpolated, by the bearing's) and `(dx, dy)` to the landmark (I16F16
 /// bits, under 2²⁸), in units of `(2π / 2¹⁶)²` (so `e16²` for a small
 /// innovation of `e16` 2⁻¹⁶ turns): no `atan2` and no division.
-/// `(dx, dy)` shifted so the larger is in `[2¹⁵, 2¹⁶)` (`top_bit`); the
-/// cross and dot products with `u` (Q14, to
-/// under 2^14.5 after a shift by 16: `|d|` in `[2¹³, 2^14.5)`); and
-/// `sin e = cross / |d|` by one multiply with `1 / |d|` from a table over
-/// `|d|² >> 19` (`RSQRT`, 1 025 entries). Error: `sin e` within 1.5
-/// units of 2⁻¹⁶ turns (0.14 mrad) plus 0.2 % of itself (the table's
-/// step; measured 0.13 %), `2 − sin² e` within 0.2 %; a landmark on the
-/// particle scores as behind (the cap). (The 13-step CORDIC this replaces
-/// was within 0.24 mrad of `e` and cost the M0 ~225 instructions a
-/// detection.)
-#[inline(always)]
-pub fn innovation_sq16((c, s): (i32, i32), dx: i32, dy: i32) -> u32 {
-    let t = (dx.unsigned_abs() | dy.unsigned_abs()) >> 16;
-    let (dx, dy) = if t.wrapping_sub(1) < 255 {
-        // The usual case, a landmark 1 to 256 m off (bits 17 to 24): the
-        // shift down is the top byte's bit count, `top_bit(m) − 16`.
-        let down = u32::from(BITS[usize::from(t as u8)]);
-        (dx >> down, dy >> down)
+/// `(dx, dy)` shifted so the larger is in `[2¹⁴, 2¹⁵)` (`top_bit`), then
+/// [`innovation_sq_shifted`]; a landmark on the particle scores as behind
+/// (the cap). The kernel shifts a whole block by one amount instead
+/// ([`block_shift`]) and comes here only for a particle that shift leaves
+/// under 2¹³ from the landmark. (The 13-step CORDIC this replaced was
+/// within 0.24 mrad of `e` and cost the M0 ~225 instructions a detection.)
+#[cold]
+#[inline(never)]
+pub fn innovation_sq16(u: (i32, i32), dx: i32, dy: i32) -> u32 {
+    let m = dx.unsigned_abs() | dy.unsigned_abs();
+    if m == 0 {
+        return SQ16_TWO;
+    }
+    let bits = top_bit(m) as i32;
+    let (dx, dy) = if bits > 15 {
+        (dx >> (bits - 15), dy >> (bits - 15))
     } else {
-        normalise_far_or_near(dx, dy)
+        (dx << (15 - bits), dy << (15 - bits))
     };
-    // Each product under 2³⁰, so neither sum overflows.
+    // |d|² ≥ 2²⁸ now: `None` cannot happen.
+    innovation_sq_shifted(u, dx, dy).unwrap_or(SQ16_TWO)
+}
+
+/// [`innovation_sq16`] of `(dx, dy)` already shifted to at most 2¹⁵ each
+/// (either sign), or `None` if `|d|² < 2²⁶`, where the table of `1 / |d|`
+/// is too coarse. The cross and dot products with `u` (Q14; under 2^29.5),
+/// and `sin e = cross / |d|` by one multiply with `1 / |d|` from a table
+/// over `|d|² >> 20` (`RSQRT`, 2 048 entries, 64 to 2 047 and 0 for
+/// 2 048 used). Error (measured, tested): with `|d| ≥ 2¹⁴`, as
+/// [`innovation_sq16`] shifts, `sin e` within 1.75 units of 2⁻¹⁶ turns
+/// (0.17 mrad) plus 0.04 % of itself; down to `|d| = 2¹³`, as a block's
+/// shift may leave a particle nearer the landmark than the block's
+/// farthest, within 3 units (0.29 mrad, 0.8 % of a 2° σ) plus 0.08 %;
+/// `2 − sin² e` within 0.1 %.
+#[inline(always)]
+pub fn innovation_sq_shifted((c, s): (i32, i32), dx: i32, dy: i32) -> Option<u32> {
+    // Each product at most 2³⁰, so neither sum overflows; |d|² ≤ 2³¹.
+    let d2 = (dx * dx) as u32 + (dy * dy) as u32;
+    if d2 < RSQRT_FIRST << RSQRT_SHIFT {
+        return None;
+    }
     let fine = c * dy - s * dx;
-    let cross = fine >> 16;
-    let dot = (c * dx + s * dy) >> 16;
-    let d2 = (cross * cross + dot * dot) as u32;
-    let r = i32::from(RSQRT[(d2 >> RSQRT_SHIFT).min(RSQRT_LAST) as usize]);
-    // sin e in 2⁻¹⁶ turns, rounded: cross to 2^16.5 (two bits more than in
-    // `d2`), times r < 2^13.4.
-    let e16 = ((fine >> 14) * r + (1 << 14)) >> 15;
+    let dot = c * dx + s * dy;
+    // `|d|² = 2³¹` (both offsets −2¹⁵) wraps to index 0, which holds its
+    // entry: the indices under `RSQRT_FIRST` are never used otherwise.
+    let r = i32::from(RSQRT[((d2 >> RSQRT_SHIFT) & (RSQRT_LAST - 1)) as usize]);
+    // sin e in 2⁻¹⁶ turns, rounded (`(a >> 13) + 1 >> 1` is `a + 2¹³ >>
+    // 14`, without the constant): `fine >> 13` under 2^16.5, times
+    // r < 2^13.4.
+    let e16 = ((((fine >> 13) * r) >> 13) + 1) >> 1;
     let sq = (e16 * e16) as u32;
-    if dot > 0 {
+    Some(if dot > 0 {
         sq
     } else {
         SQ16_TWO.saturating_sub(sq)
-    }
+    })
 }
 
-/// [`innovation_sq16`]'s `(dx, dy)` shifted so the larger is in `[2¹⁵,
-/// 2¹⁶)`, for a landmark under 1 m or over 256 m off: out of line, so the
-/// kernel's usual case keeps its registers.
-#[cold]
-#[inline(never)]
-fn normalise_far_or_near(dx: i32, dy: i32) -> (i32, i32) {
-    let bits = top_bit(dx.unsigned_abs() | dy.unsigned_abs()) as i32;
-    if bits > 16 {
-        (dx >> (bits - 16), dy >> (bits - 16))
-    } else {
-        let up = (16 - bits).min(31) as u32;
-        (dx << up, dy << up)
+/// `(x0, x1, y0, y1)`: the least and largest of `xs` and of `ys` (I16F16
+/// bits).
+fn bounding_box(xs: &[I16F16], ys: &[I16F16]) -> (i32, i32, i32, i32) {
+    let (mut x0, mut x1, mut y0, mut y1) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+    for (x, y) in xs.iter().zip(ys) {
+        let (x, y) = (x.to_bits(), y.to_bits());
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
     }
+    (x0, x1, y0, y1)
+}
+
+/// The one right shift that brings every particle's offset to a landmark
+/// at `(lx, ly)` to at most 2¹⁵ (either sign), for a block whose
+/// positions lie within `[x0, x1] × [y0, y1]` (I16F16 bits).
+#[inline(always)]
+fn block_shift(lx: i32, ly: i32, (x0, x1, y0, y1): (i32, i32, i32, i32)) -> u32 {
+    let m = lx.wrapping_sub(x0).unsigned_abs()
+        | lx.wrapping_sub(x1).unsigned_abs()
+        | ly.wrapping_sub(y0).unsigned_abs()
+        | ly.wrapping_sub(y1).unsigned_abs();
+    top_bit(m).saturating_sub(15)
 }
 
 /// The number of bits of `m` (0 for 0): `32 − leading_zeros`, which the
@@ -751,19 +764,23 @@ static BITS: [u8; 256] = {
 };
 
 /// [`RSQRT`] is indexed by `|d|² >> RSQRT_SHIFT`.
-const RSQRT_SHIFT: u32 = 19;
-/// Its last index (`|d|² < 2²⁹`).
-const RSQRT_LAST: u32 = 1 << 10;
+const RSQRT_SHIFT: u32 = 20;
+/// Its first index used (`|d|² ≥ 2²⁶`: a step of 1.6 % in `|d|²` there).
+const RSQRT_FIRST: u32 = 1 << 6;
+/// Its entries: `|d|² < 2³¹`, and `2³¹` itself at index 0.
+const RSQRT_LAST: u32 = 1 << 11;
 
 /// `(2¹⁶ / 2π) · 2¹³ / |d|` at the middle of each step of `|d|²`
-/// ([`innovation_sq16`]), saturated to `u16`, computed at compile time.
-static RSQRT: [u16; RSQRT_LAST as usize + 1] = rsqrt_table();
+/// ([`innovation_sq_shifted`]), saturated to `u16`, computed at compile
+/// time; index 0 is `|d|² = 2³¹`'s.
+static RSQRT: [u16; RSQRT_LAST as usize] = rsqrt_table();
 
-const fn rsqrt_table() -> [u16; RSQRT_LAST as usize + 1] {
-    let mut t = [0u16; RSQRT_LAST as usize + 1];
+const fn rsqrt_table() -> [u16; RSQRT_LAST as usize] {
+    let mut t = [0u16; RSQRT_LAST as usize];
     let mut i = 0;
     while i < t.len() {
-        let d2 = (i as f64 + 0.5) * (1u32 << RSQRT_SHIFT) as f64;
+        let step = if i == 0 { RSQRT_LAST as usize } else { i };
+        let d2 = (step as f64 + 0.5) * (1u32 << RSQRT_SHIFT) as f64;
         // √ by Newton's iteration from above (compile time only).
         let mut r = d2;
         let mut n = 0;
@@ -1046,8 +1063,21 @@ mod tests {
     #[test]
     fn the_integer_innovation_is_floats_to_two_parts_in_a_thousand() {
         // Directions all round, landmarks from 3 cm to 2.8 km away, against
-        // f64's sin² e / 2 − sin² e, in the kernel's unit (measured: 1.3·10⁻³).
-        let mut worst = 0.0f64;
+        // f64's sin² e / 2 − sin² e, in the kernel's unit: per particle
+        // (`innovation_sq16`, the offsets shifted to [2¹⁴, 2¹⁵)) and as
+        // the kernel's block shift may leave them, down to 2¹³
+        // (`innovation_sq_shifted`). Ahead, in e16 (2⁻¹⁶ turns of sin e),
+        // the excess over `units` plus the error relative to e16; behind,
+        // relative.
+        let (mut worst, mut worst_block) = (0.0f64, 0.0f64);
+        let err = |got: u32, want: f64, ahead: bool, units: f64| {
+            let got = f64::from(got);
+            if ahead {
+                ((got.sqrt() - want.sqrt()).abs() - units).max(0.0) / want.sqrt()
+            } else {
+                (got - want).abs() / want
+            }
+        };
         for r in [0.03f64, 0.7, 4.0, 33.0, 2_800.0] {
             for i in 0..5_000 {
                 let b = f64::from(i) * 0.001_257 - 3.1;
@@ -1055,6 +1085,11 @@ mod tests {
                     (r * b.cos() * 65_536.0) as i32,
                     (r * b.sin() * 65_536.0) as i32,
                 );
+                // The block shift for a block whose farthest offset is
+                // 1.9 times this one's (under 2¹⁵ after it, this one
+                // over 2¹³).
+                let far = (f64::from(dx.unsigned_abs().max(dy.unsigned_abs())) * 1.9) as u32;
+                let sh = top_bit(far).saturating_sub(15);
                 for e in [0.0f64, 1e-3, -0.02, 0.035, 0.1, -0.3, 1.5, 2.9] {
                     let h = turns((b + e) as f32);
                     let (he, be) = (
@@ -1063,25 +1098,58 @@ mod tests {
                     );
                     let ee = he - be;
                     let s2 = ee.sin() * ee.sin();
-                    let want = if ee.cos() > 0.0 { s2 } else { 2.0 - s2 } * SQ16_PER_UNIT;
-                    let (sh, ch) = sin_cos_q14_fine(h);
-                    let got = f64::from(innovation_sq16((ch, sh), dx, dy));
-                    // Ahead, in e16 (2⁻¹⁶ turns, sin e): within 1.5 units
-                    // plus its relative error; behind, relative.
-                    let err = if ee.cos() > 0.0 {
-                        ((got.sqrt() - want.sqrt()).abs() - 1.5).max(0.0) / want.sqrt()
-                    } else {
-                        (got - want).abs() / want
-                    };
-                    worst = worst.max(err);
+                    let ahead = ee.cos() > 0.0;
+                    let want = if ahead { s2 } else { 2.0 - s2 } * SQ16_PER_UNIT;
+                    let (sh_, ch) = sin_cos_q14_fine(h);
+                    let u = (ch, sh_);
+                    worst = worst.max(err(innovation_sq16(u, dx, dy), want, ahead, 1.75));
+                    if let Some(got) = innovation_sq_shifted(u, dx >> sh, dy >> sh) {
+                        worst_block = worst_block.max(err(got, want, ahead, 3.0));
+                    }
                 }
             }
         }
-        assert!(worst < 2e-3, "worst {worst}");
+        // Measured: 3.4·10⁻⁴ and 7.5·10⁻⁴.
+        assert!(worst < 1e-3, "worst {worst}");
+        assert!(worst_block < 1e-3, "worst in a block {worst_block}");
         // A landmark on the particle: behind, the cap.
         assert_eq!(innovation_sq16((16_384, 0), 0, 0), SQ16_TWO);
+        // Under 2¹³ after the block's shift: the particle's own.
+        assert_eq!(innovation_sq_shifted((16_384, 0), 8_000, 0), None);
         for m in [0u32, 1, 2, 3, 255, 256, 65_535, 65_536, 1 << 27, u32::MAX] {
             assert_eq!(top_bit(m), 32 - m.leading_zeros(), "{m}");
+        }
+    }
+
+    #[test]
+    fn the_block_shift_brings_every_offset_under_two_to_the_fifteen() {
+        use rand_core::{Rng as _, SeedableRng};
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(3);
+        for _ in 0..2_000 {
+            // Blocks from a millimetre to 4 km across, anywhere in range.
+            let span = 1 + (rng.next_u32() >> (5 + rng.next_u32() % 26)) as i32;
+            let at = |r: u32| (r % (1 << 28)) as i32 - (1 << 27);
+            let (cx, cy) = (at(rng.next_u32()), at(rng.next_u32()));
+            let pts: Vec<(I16F16, I16F16)> = (0..BLOCK)
+                .map(|_| {
+                    let o = |r: u32| (r % span as u32) as i32 - span / 2;
+                    let x = (cx + o(rng.next_u32())).clamp(-(1 << 27), 1 << 27);
+                    let y = (cy + o(rng.next_u32())).clamp(-(1 << 27), 1 << 27);
+                    (I16F16::from_bits(x), I16F16::from_bits(y))
+                })
+                .collect();
+            let (xs, ys): (Vec<_>, Vec<_>) = pts.into_iter().unzip();
+            let (lx, ly) = (at(rng.next_u32()), at(rng.next_u32()));
+            let sh = block_shift(lx, ly, bounding_box(&xs, &ys));
+            let mut largest = 0;
+            for (x, y) in xs.iter().zip(&ys) {
+                for d in [lx - x.to_bits(), ly - y.to_bits()] {
+                    assert!((d >> sh).unsigned_abs() <= 1 << 15, "{d} >> {sh}");
+                    largest = largest.max((d >> sh).unsigned_abs());
+                }
+            }
+            // And no more than it needs (or none).
+            assert!(sh == 0 || largest >= 1 << 14, "{largest} at {sh}");
         }
     }
 }
