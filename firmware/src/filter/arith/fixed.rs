@@ -19,9 +19,11 @@
 //!   `atan2` or a division ([`innovation_sq16`]): the measured direction's
 //!   unit vector (the heading's from the sine table, interpolated, once a
 //!   particle; rotated by each bearing's), the cross and dot products with
-//!   the direction to the landmark, and `sin e = cross / |d|` by a table of
-//!   `1 / |d|`; then the penalty `min(inv2var · g, cap)` in Q12 nats by one
-//!   multiply with the pass's constants ([`FixedPass`]; the cap is the
+//!   the direction to the landmark (its offsets shifted to 16 bits by one
+//!   shift a block and detection, [`innovation_sq_shifted`]), and `sin e =
+//!   cross / |d|` by a table of `1 / |d|`; then the penalty `min(inv2var ·
+//!   g, cap)` in Q12 nats by one multiply with the pass's constants
+//!   ([`FixedPass`]; the cap is the
 //!   floor, or without one, in a progressive-correction stage, float's
 //!   `2 · inv2var`). Class-only detections and the camera terms run the
 //!   float code on the lanes' `f32` views.
@@ -110,13 +112,8 @@ pub enum FixedViews {
         t: [f32; BLOCK],
     },
     /// `(sin θ, cos θ)` of each particle's heading, Q14
-    /// ([`sin_cos_q14_fine`]), and the kernel's squared innovations of one
-    /// detection ([`innovation_sq16`]).
-    Units {
-        s: [i32; BLOCK],
-        c: [i32; BLOCK],
-        sq: [u32; BLOCK],
-    },
+    /// ([`sin_cos_q14_fine`]).
+    Units { s: [i32; BLOCK], c: [i32; BLOCK] },
 }
 
 impl Default for FixedViews {
@@ -144,40 +141,31 @@ impl FixedViews {
 
     /// The heading unit vectors of `ts` (at most a block), computed here.
     fn units(&mut self, ts: &[u32]) -> (&[i32], &[i32]) {
-        let (s, c, _) = self.units_and_squares(ts);
-        (s, c)
-    }
-
-    /// [`Self::units`] and the squared innovations' array beside them.
-    #[allow(clippy::type_complexity)]
-    fn units_and_squares(&mut self, ts: &[u32]) -> (&[i32], &[i32], &mut [u32]) {
-        let (s, c, sq) = self.unit_arrays();
+        let (s, c) = self.unit_arrays();
         let len = ts.len().min(BLOCK);
         for k in 0..len {
             (s[k], c[k]) = sin_cos_q14_fine(ts[k]);
         }
-        (&s[..len], &c[..len], &mut sq[..len])
+        (&s[..len], &c[..len])
     }
 
     /// The unit vectors [`Self::units`] computed last (of a block, or
     /// zeros if none).
     fn computed_units(&mut self) -> (&[i32], &[i32]) {
-        let (s, c, _) = self.unit_arrays();
+        let (s, c) = self.unit_arrays();
         (s, c)
     }
 
     /// The [`FixedViews::Units`] arrays (switching to them if need be).
-    #[allow(clippy::type_complexity)]
-    fn unit_arrays(&mut self) -> (&mut [i32; BLOCK], &mut [i32; BLOCK], &mut [u32; BLOCK]) {
+    fn unit_arrays(&mut self) -> (&mut [i32; BLOCK], &mut [i32; BLOCK]) {
         if let FixedViews::Floats { .. } = self {
             *self = FixedViews::Units {
                 s: [0; BLOCK],
                 c: [0; BLOCK],
-                sq: [0; BLOCK],
             };
         }
         match self {
-            FixedViews::Units { s, c, sq } => (s, c, sq),
+            FixedViews::Units { s, c } => (s, c),
             FixedViews::Floats { .. } => unreachable!("just switched"),
         }
     }
@@ -281,14 +269,6 @@ impl FixedPass {
             k: kf.min(1_023.0) as u32,
             s1,
             s2,
-        }
-    }
-
-    /// `out[k] −= penalty(sq[k])`.
-    #[inline(always)]
-    fn subtract_penalties(&self, sq: &[u32], out: &mut [u32]) {
-        for (o, q) in out.iter_mut().zip(sq) {
-            *o = o.wrapping_sub(self.penalty(*q) as u32);
         }
     }
 
@@ -440,7 +420,7 @@ impl Arith for Fixed {
         // bearing) from it by one rotation. Each particle sums its terms in
         // detection order, as a particle-outer loop would.
         let (xs, ys) = (&xs[..len], &ys[..len]);
-        let (ss, cs, sqs) = view.units_and_squares(&ts[..len]);
+        let (ss, cs) = view.units(&ts[..len]);
         out.fill(0);
         let bounds = bounding_box(xs, ys);
         for d in &prep.dets {
@@ -448,17 +428,18 @@ impl Arith for Fixed {
             // differences under 2²⁸: both within ±2¹¹ m).
             let sh = block_shift(d.lx, d.ly, bounds);
             let lanes = xs.iter().zip(ys).zip(ss.iter().zip(cs));
-            for (q, ((x, y), (&st, &ct))) in sqs.iter_mut().zip(lanes) {
+            for (o, ((x, y), (&st, &ct))) in out.iter_mut().zip(lanes) {
                 let u = ((ct * d.cz - st * d.sz) >> 14, (st * d.cz + ct * d.sz) >> 14);
                 let dx = d.lx.wrapping_sub(x.to_bits());
                 let dy = d.ly.wrapping_sub(y.to_bits());
-                *q = match innovation_sq_shifted(u, dx >> sh, dy >> sh) {
+                let sq = match innovation_sq_shifted(u, dx >> sh, dy >> sh) {
                     Some(sq) => sq,
-                    // Under a quarter of the block's farthest offset.
+                    // Under 2¹³ after the shift: nearer the landmark than
+                    // half the block's farthest particle.
                     None => innovation_sq16(u, dx, dy),
                 };
+                *o = o.wrapping_sub(prep.penalty(sq) as u32);
             }
-            prep.subtract_penalties(sqs, out);
         }
     }
 
