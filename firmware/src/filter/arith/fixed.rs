@@ -105,6 +105,8 @@ impl sealed::Sealed for Fixed {}
 /// or the camera), or the particles' heading unit vectors, which the
 /// integer kernel computes once a block and the moments reuse (the node's
 /// 16 KB has no room for a second buffer on the weighing pass's stack).
+// One storage for either use is the point (no alloc to box the larger).
+#[allow(clippy::large_enum_variant)]
 pub enum FixedViews {
     Floats {
         x: [f32; BLOCK],
