@@ -107,6 +107,20 @@ fn pow2(e: i32) -> f32 {
     f32::from_bits(((e + 127) as u32) << 23)
 }
 
+/// `v · 2^e` (`e` in `[-126, 127]`), the bits of `v * pow2(e)`: for a
+/// normal `v` and result, `e` added to the exponent field (the product is
+/// exact there), else the product itself.
+#[inline(always)]
+fn times_pow2(v: f32, e: i32) -> f32 {
+    let b = v.to_bits();
+    let biased = ((b >> 23) & 0xFF) as i32 + e;
+    if (b >> 23) & 0xFF != 0 && (1..255).contains(&biased) {
+        f32::from_bits(b.wrapping_add((e as u32) << 23))
+    } else {
+        v * pow2(e)
+    }
+}
+
 /// The shift that brings offsets whose magnitudes OR to `m` under 2¹⁵.
 #[inline(always)]
 fn shift_for(m: u32) -> u32 {
@@ -176,24 +190,32 @@ pub(super) fn block_moments(
     }
     // Units: a weight 2⁻¹⁵; an offset 2^(sh − 16) m or 2^(sh − 32) turns.
     let (ex, ey, et) = (shx as i32 - 16, shy as i32 - 16, sht as i32 - 32);
-    let tau2 = TAU * TAU;
-    let scale = [
-        pow2(-15),
-        pow2(6 - 30),
-        pow2(6 - 15 + ex),
-        pow2(6 - 15 + ey),
-        pow2(6 - 15 + et) * TAU,
-        pow2(6 + 2 * ex),
-        pow2(6 + ex + ey),
-        pow2(6 + ex + et) * TAU,
-        pow2(6 + 2 * ey),
-        pow2(6 + ey + et) * TAU,
-        pow2(6 + 2 * et) * tau2,
-        pow2(6 - 15 - 14),
-        pow2(6 - 15 - 14),
+    // Each sum's scale, 2^e times (2π)^turns: the powers of two by adding
+    // to the exponent ([`times_pow2`]), not a soft-float multiply each.
+    let e = [
+        -15,
+        6 - 30,
+        6 - 15 + ex,
+        6 - 15 + ey,
+        6 - 15 + et,
+        6 + 2 * ex,
+        6 + ex + ey,
+        6 + ex + et,
+        6 + 2 * ey,
+        6 + ey + et,
+        6 + 2 * et,
+        6 - 15 - 14,
+        6 - 15 - 14,
     ];
+    let turns = [0, 0, 0, 0, 1, 0, 0, 1, 0, 1, 2, 0, 0];
+    let tau2 = TAU * TAU;
     for j in 0..MOMENTS {
-        out[j] = a[j] as f32 * scale[j];
+        let v = a[j] as f32;
+        out[j] = match turns[j] {
+            0 => times_pow2(v, e[j]),
+            1 => v * (pow2(e[j]) * TAU),
+            _ => v * (pow2(e[j]) * tau2),
+        };
     }
     (bmax, out)
 }
@@ -485,6 +507,29 @@ pub(super) fn replication_counts<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn times_pow2_is_the_product_bit_for_bit() {
+        let vs = [
+            0.0f32,
+            -0.0,
+            1.0,
+            -3.0,
+            12_345.0,
+            -2_147_483_648.0,
+            2_147_483_520.0,
+            1.0e-30,
+            f32::MIN_POSITIVE,
+            3.0e38,
+            -7.5e-39,
+        ];
+        for v in vs {
+            for e in -126..=127 {
+                let (got, want) = (times_pow2(v, e), v * pow2(e));
+                assert_eq!(got.to_bits(), want.to_bits(), "{v} * 2^{e}");
+            }
+        }
+    }
 
     #[test]
     fn the_integer_exp_is_within_its_input_step() {
