@@ -634,9 +634,9 @@ const SQ16_TWO: u32 = (2.0 * SQ16_PER_UNIT + 0.5) as u32;
 /// bits, under 2²⁸), in units of `(2π / 2¹⁶)²` (so `e16²` for a small
 /// innovation of `e16` 2⁻¹⁶ turns): no `atan2` and no division.
 /// `(dx, dy)` shifted so the larger is in `[2¹⁴, 2¹⁵)` (`top_bit`), then
-/// [`innovation_sq_shifted`]; a landmark on the particle scores as behind
+/// `innovation_sq_shifted`; a landmark on the particle scores as behind
 /// (the cap). The kernel shifts a whole block by one amount instead
-/// ([`block_shift`]) and comes here only for a particle that shift leaves
+/// (`block_shift`) and comes here only for a particle that shift leaves
 /// under 2¹³ from the landmark. (The 13-step CORDIC this replaced was
 /// within 0.24 mrad of `e` and cost the M0 ~225 instructions a detection.)
 #[cold]
