@@ -15,7 +15,7 @@
 
 use super::super::super::config::Resampler;
 use super::super::super::lanes::MOMENTS;
-use super::{pos_bits, sin_cos_q14_fine, turns, I16F16, LL_FRAC};
+use super::{pos_bits, turns, I16F16, LL_FRAC};
 use crate::math::TAU;
 use crate::model::Pose;
 use rand_core::Rng;
@@ -107,6 +107,20 @@ fn pow2(e: i32) -> f32 {
     f32::from_bits(((e + 127) as u32) << 23)
 }
 
+/// `v · 2^e` (`e` in `[-126, 127]`), the bits of `v * pow2(e)`: for a
+/// normal `v` and result, `e` added to the exponent field (the product is
+/// exact there), else the product itself.
+#[inline(always)]
+fn times_pow2(v: f32, e: i32) -> f32 {
+    let b = v.to_bits();
+    let biased = ((b >> 23) & 0xFF) as i32 + e;
+    if (b >> 23) & 0xFF != 0 && (1..255).contains(&biased) {
+        f32::from_bits(b.wrapping_add((e as u32) << 23))
+    } else {
+        v * pow2(e)
+    }
+}
+
 /// The shift that brings offsets whose magnitudes OR to `m` under 2¹⁵.
 #[inline(always)]
 fn shift_for(m: u32) -> u32 {
@@ -115,7 +129,9 @@ fn shift_for(m: u32) -> u32 {
 
 /// A block's largest log-weight of `v` and the estimate's 13 sums of the
 /// weights `exp(v − max)` (as `moments::block_moments` orders them) about
-/// `origin`, for the fixed lanes of the same block.
+/// `origin`, for the fixed lanes of the same block and their headings'
+/// unit vectors `(sin, cos)` in Q14 ([`sin_cos_q14_fine`](super::sin_cos_q14_fine), which the
+/// kernel has computed once a block already).
 ///
 /// Weights in Q15; x, y offsets (I16F16 bits) and heading offsets (binary
 /// angles, wrapped for free) each shifted right by the least that brings
@@ -125,13 +141,14 @@ fn shift_for(m: u32) -> u32 {
 /// the block's end.
 pub(super) fn block_moments(
     v: &[i32],
-    xs: &[I16F16],
-    ys: &[I16F16],
-    ts: &[u32],
+    (xs, ys, ts): (&[I16F16], &[I16F16], &[u32]),
+    (ss, cs): (&[i32], &[i32]),
     origin: Pose,
 ) -> (i32, [f32; MOMENTS]) {
     let len = v.len().min(xs.len()).min(ys.len()).min(ts.len());
+    let len = len.min(ss.len()).min(cs.len());
     let (v, xs, ys, ts) = (&v[..len], &xs[..len], &ys[..len], &ts[..len]);
+    let (ss, cs) = (&ss[..len], &cs[..len]);
     let bmax = max_of(v.iter().copied());
     let mut out = [0.0f32; MOMENTS];
     if bmax == NONE {
@@ -154,7 +171,7 @@ pub(super) fn block_moments(
         let dx = xs[k].to_bits().wrapping_sub(x0) >> shx;
         let dy = ys[k].to_bits().wrapping_sub(y0) >> shy;
         let dt = (ts[k].wrapping_sub(t0) as i32) >> sht;
-        let (s, c) = sin_cos_q14_fine(ts[k]);
+        let (s, c) = (ss[k], cs[k]);
         let (wx, wy, wt) = (w * dx, w * dy, w * dt);
         let (hx, hy, ht) = (wx >> 15, wy >> 15, wt >> 15);
         a[0] += w;
@@ -173,24 +190,32 @@ pub(super) fn block_moments(
     }
     // Units: a weight 2⁻¹⁵; an offset 2^(sh − 16) m or 2^(sh − 32) turns.
     let (ex, ey, et) = (shx as i32 - 16, shy as i32 - 16, sht as i32 - 32);
-    let tau2 = TAU * TAU;
-    let scale = [
-        pow2(-15),
-        pow2(6 - 30),
-        pow2(6 - 15 + ex),
-        pow2(6 - 15 + ey),
-        pow2(6 - 15 + et) * TAU,
-        pow2(6 + 2 * ex),
-        pow2(6 + ex + ey),
-        pow2(6 + ex + et) * TAU,
-        pow2(6 + 2 * ey),
-        pow2(6 + ey + et) * TAU,
-        pow2(6 + 2 * et) * tau2,
-        pow2(6 - 15 - 14),
-        pow2(6 - 15 - 14),
+    // Each sum's scale, 2^e times (2π)^turns: the powers of two by adding
+    // to the exponent ([`times_pow2`]), not a soft-float multiply each.
+    let e = [
+        -15,
+        6 - 30,
+        6 - 15 + ex,
+        6 - 15 + ey,
+        6 - 15 + et,
+        6 + 2 * ex,
+        6 + ex + ey,
+        6 + ex + et,
+        6 + 2 * ey,
+        6 + ey + et,
+        6 + 2 * et,
+        6 - 15 - 14,
+        6 - 15 - 14,
     ];
+    let turns = [0, 0, 0, 0, 1, 0, 0, 1, 0, 1, 2, 0, 0];
+    let tau2 = TAU * TAU;
     for j in 0..MOMENTS {
-        out[j] = a[j] as f32 * scale[j];
+        let v = a[j] as f32;
+        out[j] = match turns[j] {
+            0 => times_pow2(v, e[j]),
+            1 => v * (pow2(e[j]) * TAU),
+            _ => v * (pow2(e[j]) * tau2),
+        };
     }
     (bmax, out)
 }
@@ -482,6 +507,29 @@ pub(super) fn replication_counts<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn times_pow2_is_the_product_bit_for_bit() {
+        let vs = [
+            0.0f32,
+            -0.0,
+            1.0,
+            -3.0,
+            12_345.0,
+            -2_147_483_648.0,
+            2_147_483_520.0,
+            1.0e-30,
+            f32::MIN_POSITIVE,
+            3.0e38,
+            -7.5e-39,
+        ];
+        for v in vs {
+            for e in -126..=127 {
+                let (got, want) = (times_pow2(v, e), v * pow2(e));
+                assert_eq!(got.to_bits(), want.to_bits(), "{v} * 2^{e}");
+            }
+        }
+    }
 
     #[test]
     fn the_integer_exp_is_within_its_input_step() {
