@@ -658,17 +658,22 @@ fn class_sweep<
     };
     for i in 0..len {
         let (dx, dy) = (t.lx - xs[i], t.ly - ys[i]);
-        let seen = ALL_ROUND
-            || k.fov
-                .contains_direction(cs[i] * dx + sn[i] * dy, dx * dx + dy * dy);
-        let term = if SCALED {
+        let v = if SCALED {
+            // All round: every landmark is in view.
             t.class_ll - known_penalty::<true>(cs[i], sn[i], xs[i], ys[i], lm, &k.kc)
         } else {
             let ux = cs[i] * k.cz - sn[i] * k.sz;
             let uy = sn[i] * k.cz + cs[i] * k.sz;
-            t.class_ll - k.inv2var * innovation_sq(ux, uy, dx, dy)
+            let g = innovation_sq(ux, uy, dx, dy);
+            let seen = ALL_ROUND
+                || k.fov
+                    .contains_direction(cs[i] * dx + sn[i] * dy, dx * dx + dy * dy);
+            if seen {
+                t.class_ll - k.inv2var * g
+            } else {
+                f32::NEG_INFINITY
+            }
         };
-        let v = if seen { term } else { f32::NEG_INFINITY };
         if FIRST && LAST && WORST_FLOORED {
             // `max(v, -inf)`, `-inf` → `worst`, then `max(·, floor)`: with
             // `worst ≤ floor`, a NaN or `-inf` term gives `floor` either
