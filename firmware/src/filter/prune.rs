@@ -1,6 +1,8 @@
-//! Pruning of the colour-only association: per block of particles, the
-//! landmarks that cannot change a class detection's term are skipped, and
-//! the result is the same, bit for bit, as the exhaustive pass.
+//! Pruning of the colour-only association: for the whole cloud once a
+//! pass ([`CloudCands`]), or per block of particles when the cloud is not
+//! prunable, the landmarks that cannot change a class detection's term
+//! are skipped, and the result is the same, bit for bit, as the
+//! exhaustive pass.
 //!
 //! A detection with a class and no id scores, per particle `k`,
 //! `max(b_k, floor)` with `b_k` the best `class_ll − inv2var · g` over the
