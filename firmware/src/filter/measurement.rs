@@ -118,11 +118,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         view: &mut A::Views,
     ) {
         buf.cloud = CloudCands::OFF;
-        let class = |&(cz, sz, target): &(f32, f32, Target)| match target {
-            Target::Class(c) => Some((cz, sz, c)),
-            Target::Known { .. } => None,
-        };
-        if !pass.dets.iter().any(|d| class(d).is_some()) {
+        if !pass.dets.iter().any(|d| class_of(d).is_some()) {
             return;
         }
         let n = self.len;
@@ -134,14 +130,32 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let (xs, ys, ts) = A::views(&self.x[r.clone()], &self.y[r.clone()], &self.th[r], view);
             spread.add(xs, ys, ts);
         }
-        if buf.bound.build_from(&spread, &pass.prune, map) {
-            // All round in the scaled form, one landmark of a detection's
-            // own class is its known term ([`class_sweep`]).
-            let known_like = pass.behind_floors.is_some() && pass.fov.is_all_round();
-            let dets = pass.dets.iter().map(class);
-            buf.cloud
-                .fill(&buf.bound, &pass.prune, dets, map, known_like);
-        }
+        share_from(&spread, pass, map, buf);
+    }
+}
+
+/// A pass detection's bearing unit vector and class, when it has no id.
+fn class_of(&(cz, sz, target): &(f32, f32, Target)) -> Option<(f32, f32, Class)> {
+    match target {
+        Target::Class(c) => Some((cz, sz, c)),
+        Target::Known { .. } => None,
+    }
+}
+
+/// [`ParticleFilter::share_candidates`] once the cloud's [`Spread`] is
+/// known: its bound into `buf.bound` and, where it prunes, the candidates
+/// of every class detection into `buf.cloud` (left as they are otherwise).
+pub(super) fn share_from<const L: usize>(
+    spread: &Spread,
+    pass: &Pass,
+    map: &Map<L>,
+    buf: &mut BlockBuf<L>,
+) {
+    if buf.bound.build_from(spread, &pass.prune, map) {
+        let dets = pass.dets.iter().map(class_of);
+        let known_like = pass.class_scale().is_some();
+        buf.cloud
+            .fill(&buf.bound, &pass.prune, dets, map, known_like);
     }
 }
 
@@ -269,6 +283,14 @@ pub(super) struct Pass {
 }
 
 impl Pass {
+    /// The `√inv2var` of the class term's scaled form ([`class_sweep`]'s
+    /// `SCALED`: the known sweep's penalty), where the pass takes it: all
+    /// round, with `behind_floors`. There a detection left one landmark of
+    /// its own class adds that landmark's known term, bit for bit.
+    pub(super) fn class_scale(&self) -> Option<f32> {
+        self.behind_floors.filter(|_| self.fov.is_all_round())
+    }
+
     pub(super) fn new(config: &FilterConfig, assoc: &[Assoc], lik: Lik, bounds: &Bounds) -> Self {
         let c = config.class_confusion;
         let mut dets = Vec::new();
@@ -493,7 +515,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
                 let floored = cc.worst <= floor;
                 // The scaled form all round only: where a narrow view keeps
                 // detections off the known sweep, it would save nothing.
-                let scaled = pass.behind_floors.is_some() && all_round;
+                let scaled = pass.class_scale().is_some();
                 let mut done = 0;
                 if let (true, true, 2, 2, Some(t1), Some(t2)) =
                     (scaled, all_round, n, m, scored(0), scored(1))

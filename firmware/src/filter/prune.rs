@@ -765,7 +765,7 @@ impl CloudCands {
 mod tests {
     use super::super::config::FilterConfig;
     use super::super::measurement::{
-        associate, block_log_likelihoods, innovation_sq, BlockBuf, Lik, Pass, Target,
+        associate, block_log_likelihoods, innovation_sq, share_from, BlockBuf, Lik, Pass, Target,
     };
     use super::super::UpdateReport;
     use super::*;
@@ -861,7 +861,7 @@ mod tests {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                     let ux = cs[k] * cz - sn[k] * sz;
                     let uy = sn[k] * cz + cs[k] * sz;
-                    let term = match pass.behind_floors.filter(|_| fov.is_all_round()) {
+                    let term = match pass.class_scale() {
                         // The scaled form (all round): the known sweep's
                         // penalty.
                         Some(scale) => {
@@ -1040,18 +1040,7 @@ mod tests {
                     spread.add(&xs[s..e], &ys[s..e], &ts[s..e]);
                 }
                 clouds += 1;
-                if buf.bound.build_from(&spread, &pass.prune, &map) {
-                    buf.cloud.fill(
-                        &buf.bound,
-                        &pass.prune,
-                        pass.dets.iter().map(|&(cz, sz, t)| match t {
-                            Target::Class(c) => Some((cz, sz, c)),
-                            Target::Known { .. } => None,
-                        }),
-                        &map,
-                        pass.behind_floors.is_some() && pass.fov.is_all_round(),
-                    );
-                }
+                share_from(&spread, &pass, &map, &mut buf);
                 shared += usize::from(buf.cloud.is_on());
                 for s in (0..n).step_by(BLOCK) {
                     let e = (s + BLOCK).min(n);
