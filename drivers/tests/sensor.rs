@@ -302,6 +302,53 @@ fn parser_recovers_a_frame_that_starts_inside_a_bad_header() {
 }
 
 #[test]
+fn parser_does_not_hold_a_frame_behind_a_garbage_length_byte() {
+    // A sync pair whose (valid) length byte claims 187 bytes, then an empty
+    // frame: the frame is delivered the moment its last byte arrives, not
+    // after 187 bytes that may never come (proptest found this one).
+    let frame = encode(7, &[]);
+    let mut stream = vec![0xA5, 0x5A, 182];
+    stream.extend_from_slice(&frame);
+    let mut p = FrameParser::new();
+    let mut events = Vec::new();
+    for (i, b) in stream.iter().enumerate() {
+        p.feed(core::slice::from_ref(b), |e| events.push((i, e)));
+    }
+    assert_eq!(events.len(), 2, "{events:?}");
+    assert_eq!(events[0], (stream.len() - 1, Err(FrameError::Truncated)));
+    let (at, Ok(f)) = &events[1] else {
+        panic!("{events:?}")
+    };
+    assert_eq!((*at, f.seq), (stream.len() - 1, 7));
+    assert_eq!(p.pending(), 0);
+    assert_eq!(p.stats().truncated, 1);
+    assert_eq!(p.stats().garbage_bytes, 2);
+
+    // Nested: two garbage headers, each claiming more than is there, and a
+    // real frame with detections inside both.
+    let frame = encode(8, &golden_detections());
+    let mut stream = vec![0x11, 0xA5, 0x5A, 242, 0x22, 0xA5, 0x5A, 52];
+    stream.extend_from_slice(&frame);
+    for chunk in 1..=stream.len() {
+        let mut p = FrameParser::new();
+        let mut events = Vec::new();
+        for c in stream.chunks(chunk) {
+            p.feed(c, |e| events.push(e));
+        }
+        assert_eq!(
+            events,
+            [
+                Err(FrameError::Truncated),
+                Err(FrameError::Truncated),
+                Ok(decode_frame(&frame).unwrap().0)
+            ],
+            "chunk {chunk}"
+        );
+        assert_eq!(p.pending(), 0);
+    }
+}
+
+#[test]
 fn parser_handles_every_split() {
     let mut stream = encode(1, &golden_detections());
     stream.extend(encode(2, &[Detection::by_class(0.1, Class::Blue)]));

@@ -9,8 +9,17 @@
 //! garbage). A candidate whose length byte is invalid, whose CRC fails or
 //! that is cut short is rejected and the search restarts **one byte after
 //! its first sync byte**, so a real frame that began inside a corrupt one
-//! is still found. Each start position is checked at most once, so the work
-//! per byte is bounded (at worst one CRC over one frame length per byte).
+//! is still found. A candidate still waiting for bytes is rejected the moment
+//! a frame starting inside it completes with a good CRC, so a garbage length
+//! byte (claiming up to [`MAX_FRAME_LEN`] bytes) never holds back the frames
+//! behind it. (The price: a real frame whose payload happens to hold a whole
+//! frame with a good CRC is cut by it. That takes a sync pair, a valid
+//! length byte and a matching 16-bit CRC at once, a chance of about one in
+//! 10^10 per byte position of random payload.) The work per byte is
+//! bounded: one scan of the held bytes for sync pairs, and each start
+//! position has its CRC checked at most twice (once when its last byte
+//! arrives behind another candidate, once at the front), over at most one
+//! frame length.
 //!
 //! Nothing it is fed makes it panic: every index is checked, and the
 //! buffer cannot overflow (a candidate is resolved the moment its last byte
@@ -40,7 +49,8 @@
 //! ```
 
 use super::frame::{
-    crc_ok, decode_body, frame_len, valid_body_len, Frame, FrameError, MAX_FRAME_LEN, SYNC,
+    crc_ok, decode_body, frame_len, valid_body_len, Frame, FrameError, MAX_FRAME_LEN,
+    MIN_FRAME_LEN, SYNC,
 };
 
 /// What a parser has counted since it was created (all wrap around).
@@ -92,6 +102,9 @@ enum Front {
 pub struct FrameParser {
     buf: [u8; MAX_FRAME_LEN],
     len: usize,
+    /// Where a good frame starts that every candidate before it was cut
+    /// short by (0: none found).
+    cut: usize,
     stats: ParserStats,
     last_seq: Option<u8>,
 }
@@ -108,6 +121,7 @@ impl FrameParser {
         FrameParser {
             buf: [0; MAX_FRAME_LEN],
             len: 0,
+            cut: 0,
             stats: ParserStats {
                 frames: 0,
                 garbage_bytes: 0,
@@ -135,6 +149,7 @@ impl FrameParser {
     /// Forgets the partial frame (e.g. after a UART overrun lost bytes).
     pub fn clear(&mut self) {
         self.len = 0;
+        self.cut = 0;
     }
 
     /// Feeds bytes; calls `on` with every frame decoded and every candidate
@@ -202,7 +217,7 @@ impl FrameParser {
         }
     }
 
-    fn front(&self) -> Front {
+    fn front(&mut self) -> Front {
         let b = &self.buf[..self.len];
         let Some(&first) = b.first() else {
             return Front::NeedMore;
@@ -225,6 +240,18 @@ impl FrameParser {
         }
         let total = frame_len(len);
         let Some(candidate) = b.get(..total) else {
+            // Still incomplete: if a frame that starts inside it has just
+            // been completed by the newest byte with a good CRC, this
+            // candidate was cut short by it (its length byte was garbage,
+            // or its tail was lost). Rejecting it now delivers that frame
+            // the moment its last byte arrives instead of after the bytes
+            // a garbage length byte claims, which may never come.
+            if self.cut == 0 {
+                self.cut = self.inner_frame_ending_now();
+            }
+            if self.cut > 0 {
+                return Front::Reject(1, FrameError::Truncated);
+            }
             return Front::NeedMore;
         };
         if !crc_ok(candidate) {
@@ -244,9 +271,40 @@ impl FrameParser {
         Front::Complete(total)
     }
 
+    /// Where a candidate starting after the front (at a sync pair with a
+    /// valid length byte) ends exactly at the newest byte with a good CRC;
+    /// 0 if none does. Only candidates ending at the newest byte need
+    /// checking: one that ended earlier was checked when its last byte
+    /// arrived, and had it been good the front would have been cut then.
+    fn inner_frame_ending_now(&self) -> usize {
+        let b = &self.buf[..self.len];
+        let mut p = 1;
+        while let Some(rest) = b.get(p..) {
+            if rest.len() < MIN_FRAME_LEN {
+                return 0;
+            }
+            let Some(i) = rest.iter().position(|&x| x == SYNC[0]) else {
+                return 0;
+            };
+            let at = p + i;
+            p = at + 1;
+            if let (Some(&second), Some(&len)) = (b.get(at + 1), b.get(at + 2)) {
+                if second == SYNC[1]
+                    && valid_body_len(len)
+                    && at + frame_len(len) == b.len()
+                    && b.get(at..).is_some_and(crc_ok)
+                {
+                    return at;
+                }
+            }
+        }
+        0
+    }
+
     fn drop_front(&mut self, n: usize) {
         let n = n.min(self.len);
         self.buf.copy_within(n..self.len, 0);
         self.len -= n;
+        self.cut = self.cut.saturating_sub(n);
     }
 }
