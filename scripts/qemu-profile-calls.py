@@ -19,7 +19,9 @@ bench (docs/BENCHMARKS.md, issue 14 phase 6):
 
 FIRST and LAST are log line numbers: the last write of the `measure:`
 line before the case and the first of its `case:` line (the 400 x 10
-case's are the 16th and 17th from the end of the list). The bench
+case's are the 25th and 24th from the end of the list; the 112 x 10
+case's, the bench's first, bracket the largest gap among the first 110).
+The bench
 enters `hstdout_fmt` only for `hprintln!`, which is why
 `scripts/qemu-profile.py`'s split does not find its cases. The counts
 include the bench's world simulation between the measured phases

@@ -171,6 +171,12 @@ impl FieldOfView {
         self.all_round
     }
 
+    /// The half-angle, radians.
+    #[inline]
+    pub fn half(&self) -> f32 {
+        self.half
+    }
+
     /// Whether a bearing is in view ([`in_view`]).
     #[inline]
     pub fn contains(&self, bearing: f32) -> bool {

@@ -101,6 +101,15 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// iteration costs the Cortex-M0 ~50 000 soft-float instructions at
     /// ten detections.
     const CONVERGED_M: f32;
+    /// Whether the refinement's per-step `f32` work may be regrouped into
+    /// fewer operations, rounding differently (`h·s` once for a bearing's
+    /// `s·h hᵀ` and its gradient; a known id's observed information as
+    /// one scaled `h hᵀ`, not `a·h hᵀ + (b h)(b h)ᵀ`). `Float` false: its
+    /// bits as tuned (the goldens), where an FPU does an operation in a
+    /// cycle. `Fixed` true: on the Cortex-M0 each soft-float operation
+    /// costs ~75 instructions, and the refinement's are most of what is
+    /// left per step.
+    const FEWER_F32_OPS: bool;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -216,6 +225,14 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     #[doc(hidden)]
     fn linear_mass(logw: &[Self::LogW]) -> f32;
 
+    /// The log-weights as the `f32` that [`Self::ess`] reads them as
+    /// (`None` where it does not: its bounds do not apply).
+    #[doc(hidden)]
+    #[allow(unused_variables)]
+    fn float_log_weights(logw: &[Self::LogW]) -> Option<&[f32]> {
+        None
+    }
+
     /// `logw ← (logw + ll) − m`, `m` the largest `logw + ll` (the weighing
     /// pass's `moments.m`).
     #[doc(hidden)]
@@ -277,6 +294,7 @@ impl Arith for Float {
     const ANGLE_ZERO: f32 = 0.0;
     const LOGW_ZERO: f32 = 0.0;
     const CONVERGED_M: f32 = 0.0;
+    const FEWER_F32_OPS: bool = false;
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
@@ -407,9 +425,13 @@ impl Arith for Float {
         lanes::ess(logw, ll, beta)
     }
 
+    fn float_log_weights(logw: &[f32]) -> Option<&[f32]> {
+        Some(logw)
+    }
+
     #[inline(always)]
     fn linear_mass(logw: &[f32]) -> f32 {
-        let (s, _) = lane_sums2(logw.iter().map(|w| kernel::exp_neg(*w)));
+        let (s, _) = lane_sums2(logw, kernel::exp_neg);
         s
     }
 

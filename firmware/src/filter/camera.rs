@@ -31,12 +31,16 @@
 //! landmark: the counts carry no information).
 //!
 //! All of this runs only in updates whose detections all carry a class and
-//! no id (the known-id path is untouched), costs one field-of-view test per
-//! particle and landmark, and uses only `crate::math` and comparisons, so
-//! x86 and the Cortex-M4F compute the same bits.
+//! no id (the known-id path is untouched), costs two field-of-view tests
+//! per particle and landmark whose tests the cloud does not decide
+//! ([`ViewSplit`]: for a tracking cloud, the few landmarks near the edges
+//! of its view), and uses only `crate::math` and comparisons, so x86 and
+//! the Cortex-M4F compute the same bits.
 
 use super::lanes::BLOCK;
+use super::prune::{Spread, MARGIN_RAD};
 use super::Estimate;
+use crate::geometry::wrap;
 use crate::geometry::FieldOfView;
 use crate::map::{Bounds, Class, Map};
 use crate::math::{self, PI};
@@ -149,8 +153,10 @@ impl CameraPass {
     }
 
     /// Adds the camera terms of one block of particles to `acc`; `cs`, `sn`
-    /// are the particles' heading unit vectors.
+    /// are the particles' heading unit vectors, `split` the view tests the
+    /// cloud decides ([`ViewSplit::OFF`]: none).
     #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn add<const L: usize>(
         &self,
         xs: &[f32],
@@ -158,6 +164,7 @@ impl CameraPass {
         cs: &[f32],
         sn: &[f32],
         map: &Map<L>,
+        split: &ViewSplit,
         acc: &mut [f32],
     ) {
         let len = xs.len().min(BLOCK).min(acc.len());
@@ -173,9 +180,17 @@ impl CameraPass {
             if !self.counts_on {
                 break;
             }
-            sure[..len].fill(0.0);
-            maybe[..len].fill(0.0);
-            for lm in map.iter().filter(|l| l.class == class) {
+            // The landmarks every particle sees or misses alike, counted
+            // once; the rest tested particle by particle. Counts are small
+            // integers, exact in any order: the same bits as testing all.
+            let (s0, m0) = split.decided(class);
+            sure[..len].fill(s0);
+            maybe[..len].fill(m0);
+            let tested = map
+                .iter()
+                .enumerate()
+                .filter(|(j, l)| l.class == class && split.open(*j));
+            for (_, lm) in tested {
                 for k in 0..len {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
                     let along = cs[k] * dx + sn[k] * dy;
@@ -207,6 +222,104 @@ impl CameraPass {
                 }
             }
         }
+    }
+}
+
+/// The camera pass's view tests that the whole cloud decides: a landmark
+/// surely inside the inner view (or surely outside the outer) from every
+/// particle adds the same count to each, so it is counted once a pass and
+/// not tested per particle.
+///
+/// From the cloud's [`Spread`]: its positions lie in a disk (centre `c`,
+/// radius `ρ`), its headings in `tc ± ht`. The angle from a particle's
+/// heading to a landmark at distance `D > ρ` from `c` is within
+/// `T = asin(ρ/D) + ht` of the angle `ψ` from the centre's, and
+/// `asin(x) ≤ πx/2`; with a margin ([`MARGIN_RAD`], far above the f32
+/// rounding of the per-particle test and of the headings' unit vectors) a
+/// view of half-angle `h` holds the landmark for every particle when
+/// `ψ + T < h`, and for none when `ψ − T > h`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct ViewSplit {
+    /// Per class: landmarks in the inner view, and in the outer, for
+    /// every particle (decided ones only).
+    sure: [f32; Class::COUNT],
+    maybe: [f32; Class::COUNT],
+    /// Bit `j`: landmark `j` is tested per particle (all set: off).
+    open: u64,
+}
+
+impl ViewSplit {
+    /// Nothing decided: every landmark tested per particle.
+    pub(super) const OFF: ViewSplit = ViewSplit {
+        sure: [0.0; Class::COUNT],
+        maybe: [0.0; Class::COUNT],
+        open: u64::MAX,
+    };
+
+    /// The split for the particles `spread` has seen (off for a map of
+    /// more than 64 landmarks, a cloud not finite, or counts off).
+    pub(super) fn new<const L: usize>(cam: &CameraPass, spread: &Spread, map: &Map<L>) -> Self {
+        let mut split = Self::OFF;
+        let Some((cx, cy, rho, tc, ht)) = spread.disk() else {
+            return split;
+        };
+        if !cam.counts_on || map.len() > 64 {
+            return split;
+        }
+        // `Some(in view)` for every particle, `None`: undecided.
+        let decide = |fov: &FieldOfView, psi: f32, t: f32| {
+            if fov.is_all_round() || psi + t < fov.half() {
+                Some(true)
+            } else if psi - t > fov.half() {
+                Some(false)
+            } else {
+                None
+            }
+        };
+        for (j, lm) in map.iter().enumerate() {
+            let (dx, dy) = (lm.x - cx, lm.y - cy);
+            let d = math::sqrt(dx * dx + dy * dy);
+            // Well outside the disk (no particle at the landmark; NaN
+            // decides nothing).
+            let outside = d > 1.01 * rho + 1e-3;
+            if !outside {
+                continue;
+            }
+            let t = 0.5 * PI * (rho / d) + ht + MARGIN_RAD;
+            let psi = math::abs(wrap(math::atan2(dy, dx) - tc));
+            let c = lm.class as usize;
+            if let (Some(i), Some(o), Some(s), Some(m)) = (
+                decide(&cam.inner, psi, t),
+                decide(&cam.outer, psi, t),
+                split.sure.get_mut(c),
+                split.maybe.get_mut(c),
+            ) {
+                *s += if i { 1.0 } else { 0.0 };
+                *m += if o { 1.0 } else { 0.0 };
+                split.open &= !(1u64 << j);
+            }
+        }
+        split
+    }
+
+    /// The decided counts of `class`: `(inner, outer)`.
+    fn decided(&self, class: Class) -> (f32, f32) {
+        let c = class as usize;
+        (
+            self.sure.get(c).copied().unwrap_or(0.0),
+            self.maybe.get(c).copied().unwrap_or(0.0),
+        )
+    }
+
+    /// How many landmarks are decided for the whole cloud.
+    #[cfg(test)]
+    pub(super) fn decided_count(&self) -> u32 {
+        self.open.count_zeros()
+    }
+
+    /// Whether landmark `j` is tested per particle.
+    fn open(&self, j: usize) -> bool {
+        j >= 64 || (self.open >> j) & 1 == 1
     }
 }
 

@@ -22,7 +22,9 @@ pub(super) mod arm_form;
 #[cfg_attr(not(target_arch = "arm"), path = "lanes/simd.rs")]
 pub(super) mod form;
 
-pub(super) use form::{moment_lanes, scaled_penalty, sweep_len, updated_log_weights};
+pub(super) use form::{
+    lane_sums2_zip, moment_lanes, scaled_penalty, sweep_len, updated_log_weights, PAIRED_SLOTS,
+};
 
 /// Particles per block of the weighing pass (its stack arrays).
 pub(super) const BLOCK: usize = 64;
@@ -36,16 +38,27 @@ pub(super) const MOMENTS: usize = 13;
 /// The largest of `v` (`-inf` for none; NaNs are skipped), in [`LANES`]
 /// running maxima so the loop vectorises.
 pub(super) fn max_of(v: &[f32]) -> f32 {
+    max_of_zip(v, v, |x, _| x)
+}
+
+/// The largest `f(xᵢ, yᵢ)` over the pairs of `xs` and `ys` (`-inf` for
+/// none; NaNs are skipped), in [`LANES`] running maxima so the loop
+/// vectorises. Which of equal values wins depends on the lanes, so the
+/// sign of a zero maximum may differ from a running maximum's; its value
+/// does not.
+#[inline(always)]
+pub(super) fn max_of_zip<X: Copy, Y: Copy>(xs: &[X], ys: &[Y], f: impl Fn(X, Y) -> f32) -> f32 {
     let mut m = [f32::NEG_INFINITY; LANES];
-    let chunks = v.chunks_exact(LANES);
-    let tail = chunks.remainder();
-    for c in chunks {
+    let n = xs.len().min(ys.len());
+    let (xc, yc) = (xs[..n].chunks_exact(LANES), ys[..n].chunks_exact(LANES));
+    let (xt, yt) = (xc.remainder(), yc.remainder());
+    for (x, y) in xc.zip(yc) {
         for l in 0..LANES {
-            m[l] = kernel::max(c[l], m[l]);
+            m[l] = kernel::max(f(x[l], y[l]), m[l]);
         }
     }
-    for (l, x) in tail.iter().enumerate() {
-        m[l] = kernel::max(*x, m[l]);
+    for (l, (x, y)) in xt.iter().zip(yt).enumerate() {
+        m[l] = kernel::max(f(*x, *y), m[l]);
     }
     kernel::max(kernel::max(m[0], m[1]), kernel::max(m[2], m[3]))
 }
@@ -64,28 +77,28 @@ pub(super) fn lane_sum(v: &[f32]) -> f32 {
 
 /// Effective sample size of `logw + beta × ll` (ll as f32 bits; `None`
 /// means none).
+///
+/// Both passes go lane by lane ([`max_of_zip`], [`lane_sums2_zip`]), so
+/// they vectorise. The weights are the bits of a running maximum's: the
+/// lanes' maximum has the same value, and where its sign differs (a zero)
+/// `v − m` differs only for `v = ±0`, whose `exp_neg` is `1` either way.
 pub(super) fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
-    // Two specialised loops (no branch inside), each vectorisable.
     let (s1, s2) = match ll {
         Some(ll) => {
             let ll = &ll[..logw.len()];
-            let v = |(w, l): (&f32, &u32)| *w + beta * f32::from_bits(*l);
-            let m = logw
-                .iter()
-                .zip(ll)
-                .map(v)
-                .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m));
+            let v = |w: f32, l: u32| w + beta * f32::from_bits(l);
+            let m = max_of_zip(logw, ll, v);
             if !m.is_finite() {
                 return 0.0;
             }
-            lane_sums2(logw.iter().zip(ll).map(|p| kernel::exp_neg(v(p) - m)))
+            lane_sums2_zip(logw, ll, |w, l| kernel::exp_neg(v(w, l) - m))
         }
         None => {
             let m = max_of(logw);
             if !m.is_finite() {
                 return 0.0;
             }
-            lane_sums2(logw.iter().map(|w| kernel::exp_neg(*w - m)))
+            lane_sums2(logw, |w| kernel::exp_neg(w - m))
         }
     };
     let e = s1 * s1 / s2;
@@ -96,13 +109,10 @@ pub(super) fn ess(logw: &[f32], ll: Option<&[u32]>, beta: f32) -> f32 {
     }
 }
 
-/// `(Σw, Σw²)` over the weights, in [`LANES`] interleaved partial sums
-/// added in a fixed order: vectorisable, and the same bits everywhere.
-pub(super) fn lane_sums2(weights: impl Iterator<Item = f32>) -> (f32, f32) {
-    let (mut a, mut b) = ([0.0f32; LANES], [0.0f32; LANES]);
-    for (i, w) in weights.enumerate() {
-        a[i % LANES] += w;
-        b[i % LANES] += w * w;
-    }
-    (a.iter().sum(), b.iter().sum())
+/// `(Σw, Σw²)` over the non-negative weights `weight(vᵢ)`, in [`LANES`]
+/// interleaved partial sums added in a fixed order ([`lane_sums2_zip`]):
+/// vectorisable, and the same bits everywhere.
+#[inline(always)]
+pub(super) fn lane_sums2(v: &[f32], weight: impl Fn(f32) -> f32) -> (f32, f32) {
+    lane_sums2_zip(v, v, |x, _| weight(x))
 }

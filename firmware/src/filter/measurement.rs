@@ -10,7 +10,7 @@
 //! particle and detection, see [`innovation_sq`]), floored at the outlier
 //! level, and each particle sums its terms in detection order.
 
-use super::camera::CameraPass;
+use super::camera::{CameraPass, ViewSplit};
 use super::config::FilterConfig;
 use super::lanes::{self, lane_sum, sweep_len, BLOCK, LANES, MOMENTS};
 use super::moments::{block_moments, Moments};
@@ -118,6 +118,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         view: &mut A::Views,
     ) {
         buf.cloud = CloudCands::OFF;
+        buf.view = ViewSplit::OFF;
         if !pass.dets.iter().any(|d| class_of(d).is_some()) {
             return;
         }
@@ -143,14 +144,18 @@ fn class_of(&(cz, sz, target): &(f32, f32, Target)) -> Option<(f32, f32, Class)>
 }
 
 /// [`ParticleFilter::share_candidates`] once the cloud's [`Spread`] is
-/// known: its bound into `buf.bound` and, where it prunes, the candidates
-/// of every class detection into `buf.cloud` (left as they are otherwise).
+/// known: the camera's view tests it decides into `buf.view`, its bound
+/// into `buf.bound` and, where it prunes, the candidates of every class
+/// detection into `buf.cloud` (left as they are otherwise).
 pub(super) fn share_from<const L: usize>(
     spread: &Spread,
     pass: &Pass,
     map: &Map<L>,
     buf: &mut BlockBuf<L>,
 ) {
+    if let Some(cam) = &pass.camera {
+        buf.view = ViewSplit::new(cam, spread, map);
+    }
     if buf.bound.build_from(spread, &pass.prune, map) {
         let dets = pass.dets.iter().map(class_of);
         let known_like = pass.class_scale().is_some();
@@ -350,6 +355,8 @@ pub(super) struct BlockBuf<const L: usize> {
     /// [`ParticleFilter::share_candidates`] found them (then `bound` is
     /// the cloud's, and no block builds its own).
     pub(super) cloud: CloudCands,
+    /// The camera pass's view tests the whole cloud decides.
+    pub(super) view: ViewSplit,
 }
 
 impl<const L: usize> BlockBuf<L> {
@@ -361,6 +368,7 @@ impl<const L: usize> BlockBuf<L> {
             best: [0.0; BLOCK],
             bound: BlockBound::UNBUILT,
             cloud: CloudCands::OFF,
+            view: ViewSplit::OFF,
         }
     }
 }
@@ -414,15 +422,19 @@ pub(super) fn block_log_likelihoods<const L: usize>(
     let lms = map.landmarks();
     // A detection scored by the known sweep: a known one, or a class
     // detection whose term is the known term of one landmark
-    // ([`CloudCands::single`]).
+    // ([`CloudCands::single`]) or, where the lanes gain from it
+    // ([`lanes::PAIRED_SLOTS`]), of the nearer of two
+    // ([`CloudCands::pair`]).
+    let at = |l: usize| lms.get(l).map(|lm| (lm.x, lm.y));
     let as_known = |j: usize| -> Option<KnownDet> {
         let &(cz, sz, target) = dets.get(j)?;
         let (lx, ly) = match target {
             Target::Known { x, y } => (x, y),
-            Target::Class(_) => {
-                let lm = lms.get(buf.cloud.single(j)?)?;
-                (lm.x, lm.y)
-            }
+            Target::Class(_) => match buf.cloud.single(j) {
+                Some(l) => at(l)?,
+                None if lanes::PAIRED_SLOTS => at(buf.cloud.pair(j)?[0])?,
+                None => return None,
+            },
         };
         Some(KnownDet {
             cz: cz * dir_scale,
@@ -431,26 +443,38 @@ pub(super) fn block_log_likelihoods<const L: usize>(
             ly,
         })
     };
+    // The pair's other landmark, where the known sweep takes pairs.
+    let second = |j: usize| -> Option<(f32, f32)> {
+        if lanes::PAIRED_SLOTS {
+            at(buf.cloud.pair(j)?[1])
+        } else {
+            None
+        }
+    };
     let mut i = 0;
     while i < dets.len() {
         if let Some(a) = as_known(i) {
             // Up to four known detections in one sweep: fewer loads and
             // stores, and each particle still adds its terms in detection
             // order (the same bits).
+            let first = i;
             i += 1;
+            let sw = (xs, ys, &*cs, &*sn, &mut *acc);
             if pass.behind_floors.is_none() {
-                // The plain form (a very wide bearing σ): one at a time.
+                // The plain form (a very wide bearing σ): one at a time
+                // (no pairs: they take the scaled form).
                 known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
             } else if let (Some(b), Some(c), Some(d)) =
                 (as_known(i), as_known(i + 1), as_known(i + 2))
             {
                 i += 3;
-                known_sweep::<true, 4>(xs, ys, cs, sn, acc, [a, b, c, d], &kc);
+                let pairs = [first, first + 1, first + 2, first + 3].map(second);
+                slots_sweep(sw, [a, b, c, d], pairs, &kc);
             } else if let Some(b) = as_known(i) {
                 i += 1;
-                known_sweep::<true, 2>(xs, ys, cs, sn, acc, [a, b], &kc);
+                slots_sweep(sw, [a, b], [first, first + 1].map(second), &kc);
             } else {
-                known_sweep::<true, 1>(xs, ys, cs, sn, acc, [a], &kc);
+                slots_sweep(sw, [a], [second(first)], &kc);
             }
             continue;
         }
@@ -593,7 +617,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
         }
     }
     if let Some(cam) = &pass.camera {
-        cam.add(xs, ys, cs, sn, map, acc);
+        cam.add(xs, ys, cs, sn, map, &buf.view, acc);
     }
 }
 
@@ -828,6 +852,96 @@ pub(super) fn known_sweep<const F: bool, const G: usize>(
         let mut a = acc[k];
         for det in d {
             a -= known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], det, kc);
+        }
+        acc[k] = a;
+    }
+}
+
+/// A block's lanes for [`slots_sweep`]: positions, heading unit vectors
+/// and the log-likelihoods.
+type SlotLanes<'a> = (&'a [f32], &'a [f32], &'a [f32], &'a [f32], &'a mut [f32]);
+
+/// The scaled-form known sweep of `G` detections `d`, each with the other
+/// landmark of its own-class pair where it has one ([`CloudCands::pair`]):
+/// [`known_sweep`] when none is a pair, else [`paired_sweep`] with the slots' pattern as a constant
+/// (one instantiation a pattern, on the targets that take pairs).
+#[inline(always)]
+fn slots_sweep<const G: usize>(
+    (xs, ys, cs, sn, acc): SlotLanes<'_>,
+    d: [KnownDet; G],
+    pairs: [Option<(f32, f32)>; G],
+    kc: &KnownConsts,
+) {
+    let mut pattern = 0u32;
+    for (j, p) in pairs.iter().enumerate() {
+        if p.is_some() {
+            pattern |= 1 << j;
+        }
+    }
+    if !lanes::PAIRED_SLOTS || pattern == 0 {
+        known_sweep::<true, G>(xs, ys, cs, sn, acc, d, kc);
+        return;
+    }
+    let mut d2 = d.map(|det| (det.lx, det.ly));
+    for (o, p) in d2.iter_mut().zip(pairs) {
+        if let Some(p) = p {
+            *o = p;
+        }
+    }
+    macro_rules! by_pattern {
+        ($($p:literal)*) => {
+            match pattern {
+                $($p => paired_sweep::<G, $p>(xs, ys, cs, sn, acc, d, d2, kc),)*
+                _ => paired_sweep::<G, 15>(xs, ys, cs, sn, acc, d, d2, kc),
+            }
+        };
+    }
+    match G {
+        1 => by_pattern!(1),
+        2 => by_pattern!(1 2 3),
+        _ => by_pattern!(1 2 3 4 5 6 7 8 9 10 11 12 13 14),
+    }
+}
+
+/// [`known_sweep`]'s scaled form where the slots whose bit is set in `P`
+/// are own-class pairs: the penalty `min(q₂, q₁)` of the slot's two
+/// landmarks from one rotation of the measured direction. The class
+/// sweeps' pair term is `0 − q` of the larger of `−q₁`, `−q₂`, floored
+/// (where no floor binds, `q ≤ −floor`), so adding it is subtracting this
+/// minimum: the same bits, each particle's terms still in detection order.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn paired_sweep<const G: usize, const P: u32>(
+    xs: &[f32],
+    ys: &[f32],
+    cs: &[f32],
+    sn: &[f32],
+    acc: &mut [f32],
+    d: [KnownDet; G],
+    d2: [(f32, f32); G],
+    kc: &KnownConsts,
+) {
+    let len = sweep_len(acc.len());
+    let (xs, ys, cs, sn, acc) = (
+        &xs[..len],
+        &ys[..len],
+        &cs[..len],
+        &sn[..len],
+        &mut acc[..len],
+    );
+    let nf = kc.neg_floor;
+    for k in 0..len {
+        let (c, s, x, y) = (cs[k], sn[k], xs[k], ys[k]);
+        let mut a = acc[k];
+        for (j, (det, (lx2, ly2))) in d.into_iter().zip(d2).enumerate() {
+            let ux = c * det.cz - s * det.sz;
+            let uy = s * det.cz + c * det.sz;
+            let q1 = scaled_penalty_to(ux, uy, det.lx - x, det.ly - y, nf);
+            a -= if (P >> j) & 1 == 1 {
+                kernel::min(scaled_penalty_to(ux, uy, lx2 - x, ly2 - y, nf), q1)
+            } else {
+                q1
+            };
         }
         acc[k] = a;
     }

@@ -279,6 +279,26 @@ impl Spread {
     }
 }
 
+impl Spread {
+    /// The disk and heading range that hold every particle seen: centre
+    /// `(cx, cy)`, radius `ρ` (rounded up), centre heading `tc` and
+    /// half-range `ht`, as [`BlockBound::build_from`] takes them; `None`
+    /// for no particle or one not finite.
+    pub(super) fn disk(&self) -> Option<(f32, f32, f32, f32, f32)> {
+        let t0 = self.t0?;
+        if !self.finite {
+            return None;
+        }
+        let (wx, wy) = (self.x1 - self.x0, self.y1 - self.y0);
+        let rho = 0.5 * math::sqrt(wx * wx + wy * wy) * 1.001 + 1e-6;
+        let cx = 0.5 * (self.x0 + self.x1);
+        let cy = 0.5 * (self.y0 + self.y1);
+        let tc = wrap(t0 + 0.5 * (self.lo + self.hi));
+        let ht = 0.5 * (self.hi - self.lo);
+        (rho.is_finite() && cx.is_finite() && cy.is_finite()).then_some((cx, cy, rho, tc, ht))
+    }
+}
+
 /// One block's bound: per landmark the direction from the block's centre,
 /// the cosine thresholds of the two levels and the dominance angles, in
 /// lanes of their own (structure of arrays) and grouped by class, so a
@@ -667,9 +687,15 @@ pub(super) struct CloudCands {
     /// that landmark's known term (`fill`'s `known_like`, one candidate,
     /// of the detection's own class). [`NONE`]: none.
     single: [u16; MAX_DETECTIONS],
+    /// Bit `i`: detection `i` has two candidates, both of its own class
+    /// (with `fill`'s `known_like`), so its term is the known term of
+    /// whichever is nearer in innovation ([`Self::pair`]).
+    pairs: u64,
     /// How many detections have runs (0: off).
     len: usize,
 }
+
+const _: () = assert!(MAX_DETECTIONS <= u64::BITS as usize);
 
 const _: () = assert!(POOL <= u8::MAX as usize);
 
@@ -683,6 +709,7 @@ impl CloudCands {
         pool: [0; POOL],
         ends: [0; MAX_DETECTIONS],
         single: [NONE; MAX_DETECTIONS],
+        pairs: 0,
         len: 0,
     };
 
@@ -714,11 +741,27 @@ impl CloudCands {
         (j != NONE).then_some(usize::from(j))
     }
 
+    /// Detection `i`'s two landmarks (map indices, in map order), when its
+    /// term is the known term of whichever of them has the smaller
+    /// penalty: `max(−q₁, −q₂)` with both `q` at most `−floor` is
+    /// `−min(q₂, q₁)`, the floor never binding.
+    #[inline(always)]
+    pub(super) fn pair(&self, i: usize) -> Option<[usize; 2]> {
+        if (self.pairs >> (i % 64)) & 1 == 0 {
+            return None;
+        }
+        match self.of(i)? {
+            &[a, b] => Some([usize::from(a), usize::from(b)]),
+            _ => None,
+        }
+    }
+
     /// The candidates of the detections `dets` (`Some((cz, sz, class))`
     /// for a class detection, `None` for one that needs none) from the
     /// cloud's `bound`; off when they do not fit. With `known_like` (the
     /// class term of one own-class landmark is its known term), each
-    /// detection left one landmark of its own class is [`Self::single`].
+    /// detection left one landmark of its own class is [`Self::single`],
+    /// and one left two of its own class a [`Self::pair`].
     pub(super) fn fill<const L: usize>(
         &mut self,
         bound: &BlockBound<L>,
@@ -729,6 +772,7 @@ impl CloudCands {
     ) {
         self.len = 0;
         self.single = [NONE; MAX_DETECTIONS];
+        self.pairs = 0;
         let mut cands = Vec::<u16, L>::new();
         let mut end = 0usize;
         for (i, d) in dets.enumerate() {
@@ -740,14 +784,18 @@ impl CloudCands {
                 };
                 run.copy_from_slice(&cands);
                 end += cands.len();
-                if let (true, &[c]) = (known_like, &cands[..]) {
-                    if let (Some(lm), Some(s)) =
-                        (map.landmarks().get(usize::from(c)), self.single.get_mut(i))
-                    {
-                        if lm.class == class {
+                let own = |c: &u16| {
+                    let lm = map.landmarks().get(usize::from(*c));
+                    lm.is_some_and(|lm| lm.class == class)
+                };
+                match (known_like, &cands[..]) {
+                    (true, &[c]) if own(&c) => {
+                        if let Some(s) = self.single.get_mut(i) {
                             *s = c;
                         }
                     }
+                    (true, [a, b]) if own(a) && own(b) && i < 64 => self.pairs |= 1 << i,
+                    _ => {}
                 }
             }
             let Some(e) = self.ends.get_mut(i) else {
@@ -763,6 +811,7 @@ impl CloudCands {
 
 #[cfg(test)]
 mod tests {
+    use super::super::camera::ViewSplit;
     use super::super::config::FilterConfig;
     use super::super::measurement::{
         associate, block_log_likelihoods, innovation_sq, share_from, BlockBuf, Lik, Pass, Target,
@@ -894,7 +943,7 @@ mod tests {
             }
         }
         if let Some(cam) = &pass.camera {
-            cam.add(xs, ys, &cs, &sn, map, &mut acc);
+            cam.add(xs, ys, &cs, &sn, map, &ViewSplit::OFF, &mut acc);
         }
         acc
     }
@@ -992,9 +1041,12 @@ mod tests {
         // Clouds of several blocks (tight, with a straggler, spread), every
         // block weighed with the candidates of the whole cloud against the
         // exhaustive loop; and the cloud's bound does share (most tight
-        // clouds), not just fall back.
+        // clouds), not just fall back, and gives the known sweep own-class
+        // pairs to take in its slots (`CloudCands::pair`); with a narrow
+        // view, the camera terms with the view tests the cloud decides
+        // (`ViewSplit`) against every landmark tested per particle.
         let mut r = XorShiftRng::seed_from_u64(17);
-        let (mut shared, mut clouds) = (0, 0);
+        let (mut shared, mut clouds, mut pairs, mut decided) = (0, 0, 0, 0);
         for trial in 0..40 {
             let map = random_map(&mut r, 40);
             let truth = Pose::new(
@@ -1042,6 +1094,10 @@ mod tests {
                 clouds += 1;
                 share_from(&spread, &pass, &map, &mut buf);
                 shared += usize::from(buf.cloud.is_on());
+                decided += buf.view.decided_count();
+                pairs += (0..dets.len())
+                    .filter(|&i| buf.cloud.pair(i).is_some())
+                    .count();
                 for s in (0..n).step_by(BLOCK) {
                     let e = (s + BLOCK).min(n);
                     let (xs, ys, ts) = (&xs[s..e], &ys[s..e], &ts[s..e]);
@@ -1060,6 +1116,10 @@ mod tests {
             }
         }
         assert!(shared * 2 > clouds, "{shared} of {clouds} clouds shared");
+        assert!(pairs >= 100, "{pairs} own-class pairs");
+        // The camera's view tests the cloud decides (`ViewSplit`), on the
+        // narrow views' tight clouds: most of their 40 landmarks.
+        assert!(decided >= 1000, "{decided} view tests decided");
     }
 
     #[test]

@@ -243,6 +243,34 @@ fn congruent(a: &[[f32; 3]; 3], s: &Sym) -> Sym {
     upper(&out)
 }
 
+/// `F S Fᵀ` for the motion Jacobian `F = [[1, 0, a], [0, 1, b], [0, 0, 1]]`:
+/// [`congruent`]'s sums without its products with `F`'s zeros and ones
+/// (30 operations where it takes 99, ~5 000 instructions a call in soft
+/// float on the Cortex-M0). The same bits wherever those products and the
+/// sums with them are exact, which is wherever no entry of `S` (or of
+/// `F S`) is a zero of the other sign than the one `congruent`'s sum
+/// gives, or infinite (`0 · ∞`): a track's covariance has none.
+fn sheared(s: &Sym, a: f32, b: f32) -> Sym {
+    let [xx, xy, xt, yy, yt, tt] = *s;
+    // `T = F S`: rows 0 and 1 take `a`, `b` times row 2.
+    let t0 = [xx + a * xt, xy + a * yt, xt + a * tt];
+    let t1 = [xy + b * xt, yy + b * yt, yt + b * tt];
+    let t2 = [xt, yt, tt];
+    // `T Fᵀ`, symmetrised as [`upper`] does.
+    let m01 = t0[1] + b * t0[2];
+    let m10 = t1[0] + a * t1[2];
+    let m20 = t2[0] + a * t2[2];
+    let m21 = t2[1] + b * t2[2];
+    [
+        t0[0] + a * t0[2],
+        0.5 * (m01 + m10),
+        0.5 * (t0[2] + m20),
+        t1[1] + b * t1[2],
+        0.5 * (t1[2] + m21),
+        t2[2],
+    ]
+}
+
 /// The inverse of a symmetric positive-definite matrix, by cofactors; none
 /// if it is not positive definite or not finite.
 pub(super) fn inverse(a: &Sym) -> Option<Sym> {
@@ -344,25 +372,43 @@ fn add_bearing<A: Arith>(
     }
     let (h0, h1) = (dy / r2, -dx / r2);
     let e = wrap(z - bearing_from::<A>(x, l.0, l.1));
-    add_jacobian_outer(info, h0, h1, wv);
+    let (a0, a1) = add_jacobian_outer::<A>(info, h0, h1, wv);
     // `h · e · wv`, the `−1`'s product a negation (exact).
-    g[0] += h0 * e * wv;
-    g[1] += h1 * e * wv;
-    g[2] -= e * wv;
-    e * e * wv
+    let ew = e * wv;
+    g[2] -= ew;
+    if A::FEWER_F32_OPS {
+        // From `h · wv` and `e · wv`: three soft-float multiplies fewer.
+        g[0] += a0 * e;
+        g[1] += a1 * e;
+        e * ew
+    } else {
+        g[0] += h0 * e * wv;
+        g[1] += h1 * e * wv;
+        e * e * wv
+    }
 }
 
 /// `info += s · h hᵀ` for a bearing's Jacobian `h = [h0, h1, −1]`, with
 /// the bits of `outer(h)` scaled by `s` ([`outer`]): the products with
 /// the `−1` are negations and `s` itself (exact), so five soft-float
-/// multiplies fewer on the Cortex-M0.
-fn add_jacobian_outer(info: &mut Sym, h0: f32, h1: f32, s: f32) {
-    info[0] += h0 * h0 * s;
-    info[1] += h0 * h1 * s;
-    info[2] -= h0 * s;
-    info[3] += h1 * h1 * s;
-    info[4] -= h1 * s;
+/// multiplies fewer on the Cortex-M0; returns `(h0 · s, h1 · s)`. Under
+/// [`Arith::FEWER_F32_OPS`] the products are `h0 · (h0 · s)` and so on,
+/// three multiplies fewer again.
+fn add_jacobian_outer<A: Arith>(info: &mut Sym, h0: f32, h1: f32, s: f32) -> (f32, f32) {
+    let (a0, a1) = (h0 * s, h1 * s);
+    if A::FEWER_F32_OPS {
+        info[0] += h0 * a0;
+        info[1] += h1 * a0;
+        info[3] += h1 * a1;
+    } else {
+        info[0] += h0 * h0 * s;
+        info[1] += h0 * h1 * s;
+        info[3] += h1 * h1 * s;
+    }
+    info[2] -= a0;
+    info[4] -= a1;
     info[5] += s;
+    (a0, a1)
 }
 
 /// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
@@ -461,8 +507,7 @@ pub(super) fn predicted(t: &Estimate, motion: Motion, sd: f32, sr: f32) -> Estim
     let (d, r) = (motion.distance_m, motion.heading_change_rad);
     let a = t.pose.theta + 0.5 * r;
     let (s, c) = kernel::sin_cos(a);
-    let f = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]];
-    let p = congruent(&f, &t.cov);
+    let p = sheared(&t.cov, -d * s, d * c);
     // B diag(σd², σθ²) Bᵀ with B = [[c, −½ d s], [s, ½ d c], [0, 1]].
     let (bdx, bdy) = (-0.5 * d * s, 0.5 * d * c);
     let (vd, vr) = (sd * sd, sr * sr);
@@ -1105,7 +1150,15 @@ fn observed_cov<A: Arith>(
             es[k] = e;
             gs[k] = odds * A::exp_neg(-e * e * (0.5 * inv_var));
         }
-        let total = ((gs[0] + gs[1]) + gs[2]) + rho;
+        // The `n` slots' sum: an empty slot's `gs` is `+0`, which adds
+        // nothing to a sum of non-negative terms (or NaN), so these are the
+        // three-slot sum's bits, two soft-float additions fewer for a
+        // known id.
+        let mut total = gs[0];
+        for g in &gs[1..n.max(1)] {
+            total += *g;
+        }
+        let total = total + rho;
         if total.is_nan() || total <= 0.0 {
             continue;
         }
@@ -1129,12 +1182,21 @@ fn observed_cov<A: Arith>(
         if !semi_definite(&a, &b, n, inv_var) {
             continue;
         }
+        if A::FEWER_F32_OPS && n == 1 {
+            // One candidate (a known id): `Mᵢ = (a₀ + b₀²) h₀h₀ᵀ`, one
+            // scaled outer product where the sums below take two and
+            // `b₀ h₀` (16 soft-float operations fewer).
+            if live[0] {
+                add_jacobian_outer::<A>(&mut info, hs[0][0], hs[0][1], a[0] + b[0] * b[0]);
+            }
+            continue;
+        }
         let mut s = [0.0f32; 3];
         for k in (0..n).filter(|&k| live[k]) {
             for (si, hi) in s.iter_mut().zip(&hs[k]) {
                 *si += b[k] * *hi;
             }
-            add_jacobian_outer(&mut info, hs[k][0], hs[k][1], a[k]);
+            add_jacobian_outer::<A>(&mut info, hs[k][0], hs[k][1], a[k]);
         }
         if live.iter().any(|l| !l) {
             // An empty slot's `a · hhᵀ` is `+0` (or `−0` if `inv_var`
@@ -1163,10 +1225,11 @@ fn semi_definite(a: &[f32; 3], b: &[f32; 3], n: usize, inv_var: f32) -> bool {
     if n < 3 && !inv_var.is_finite() {
         return false;
     }
-    let b2 = [b[0] * b[0], b[1] * b[1], b[2] * b[2]];
     if n <= 1 {
-        return a[0].is_finite() && b2[0].is_finite() && a[0] + b2[0] >= 0.0;
+        let b2 = b[0] * b[0];
+        return a[0].is_finite() && b2.is_finite() && a[0] + b2 >= 0.0;
     }
+    let b2 = [b[0] * b[0], b[1] * b[1], b[2] * b[2]];
     let ones = (0..3).all(|k| a[k] + b2[k] >= 0.0);
     let twos = [(0, 1), (0, 2), (1, 2)]
         .iter()
@@ -1454,5 +1517,89 @@ mod tests {
         let r = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
         let c = congruent(&r, &[1.0, 0.0, 0.0, 4.0, 0.0, 9.0]);
         assert_eq!(c, [4.0, 0.0, 0.0, 1.0, 0.0, 9.0]);
+    }
+
+    /// Random covariances and motions (both signs, a standstill's `±0`
+    /// included): [`sheared`] gives [`congruent`]'s bits.
+    #[test]
+    fn the_shear_is_congruents_bits() {
+        use rand_core::{Rng, SeedableRng};
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(5);
+        let mut u = |a: f32| (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * a;
+        for k in 0..20_000 {
+            let (sx, sy, st) = (u(1.0), u(1.0), u(0.3));
+            let (r, q) = (u(0.9), u(0.9));
+            let s = [
+                sx * sx + 1e-6,
+                r * sx * sy,
+                q * sx * st,
+                sy * sy + 1e-6,
+                r * q * sy * st,
+                st * st + 1e-8,
+            ];
+            let (a, b) = if k % 10 == 0 {
+                (-0.0, 0.0)
+            } else {
+                (u(0.5), u(0.5))
+            };
+            let f = [[1.0, 0.0, a], [0.0, 1.0, b], [0.0, 0.0, 1.0]];
+            let (want, got) = (congruent(&f, &s), sheared(&s, a, b));
+            assert_eq!(
+                want.map(f32::to_bits),
+                got.map(f32::to_bits),
+                "{s:?} {a} {b}"
+            );
+        }
+    }
+
+    /// The regrouped `f32` of [`Arith::FEWER_F32_OPS`] (`Fixed`) is the
+    /// float refinement's to rounding: a bearing's information within
+    /// 10⁻⁵ relative of `Float`'s at random poses and landmarks, its
+    /// gradient and squared innovation too but for the CORDIC bearing's
+    /// 1 µrad, a known id's observed covariance but for `Fixed::exp_neg`.
+    #[test]
+    fn fewer_operations_round_alike() {
+        use crate::filter::Fixed;
+        use rand_core::{Rng, SeedableRng};
+        let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(9);
+        let mut u = |a: f32| (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * a;
+        let close = |a: &[f32], b: &[f32], rel: f32| {
+            let scale = a.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            a.iter().zip(b).all(|(x, y)| (x - y).abs() <= rel * scale)
+        };
+        let var = 0.035f32 * 0.035;
+        for _ in 0..2_000 {
+            let x = Pose::new(u(5.0), u(5.0), u(3.0));
+            let l = (u(10.0), u(10.0));
+            let z = u(3.0);
+            let w = 0.5 + u(0.5);
+            let info0 = [4.0, 0.1, 0.0, 4.0, 0.0, 100.0];
+            let (mut i1, mut i2) = (info0, info0);
+            let (mut g1, mut g2) = ([0.0f32; 3], [0.0f32; 3]);
+            let e1 = add_bearing::<Float>(&mut i1, &mut g1, x, l, z, w / var);
+            let e2 = add_bearing::<Fixed>(&mut i2, &mut g2, x, l, z, w / var);
+            // The gradient and the squared innovation also carry the
+            // CORDIC bearing's 1 µrad (`Fixed::atan2`), `h · wv` a radian.
+            let r = ((l.0 - x.x).powi(2) + (l.1 - x.y).powi(2)).sqrt();
+            let de = 1.5e-6 * (w / var) * (1.0f32).max(1.0 / r);
+            let near = |a: f32, b: f32| {
+                (a - b).abs() <= 1e-5 * a.abs() + de * (1.0 + 2.0 * a.abs().sqrt())
+            };
+            let grads = g1.iter().zip(&g2).all(|(a, b)| near(*a, *b));
+            assert!(
+                close(&i1, &i2, 1e-5) && grads && near(e1, e2),
+                "{x:?} {l:?} {g1:?} {g2:?} {e1} {e2}"
+            );
+            // A known id near its bearing, so the match counts.
+            let z = bearing_from::<Float>(x, l.0, l.1) + u(0.05);
+            let t = [(l.0, l.1, z, w, 1.0)];
+            let c1 = observed_cov::<Float>(&info0, &t, &[(1, 1e-3)], x, var);
+            let c2 = observed_cov::<Fixed>(&info0, &t, &[(1, 1e-3)], x, var);
+            match (c1, c2) {
+                // 10⁻³: `Fixed::exp_neg` is within 1.6·10⁻⁴ of the weight's.
+                (Some(c1), Some(c2)) => assert!(close(&c1, &c2, 1e-3), "{c1:?} {c2:?}"),
+                (c1, c2) => assert_eq!(c1.is_some(), c2.is_some()),
+            }
+        }
     }
 }

@@ -14,6 +14,17 @@ use crate::math::{self, PI};
 use crate::sampling;
 use rand_core::Rng;
 
+/// Bounds that settle most of the bisection's comparisons without a pass.
+/// Host only: its bins (6 KB) would cost a board's stack more than its
+/// passes cost there, and the board's results are the same bits anyway.
+#[cfg(not(target_arch = "arm"))]
+mod ess_bounds;
+
+/// After this many comparisons in a row the bounds could not settle, the
+/// bisection is inside their width: the rest run the pass directly.
+#[cfg(not(target_arch = "arm"))]
+const BOUND_MISSES: u32 = 2;
+
 /// The known-id lost test's reference: the per-detection likelihood
 /// (`exp` of the floored log-likelihood, geometric mean over the step's
 /// detections, averaged over the prior) that a cloud at the right pose
@@ -167,15 +178,38 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
 
     /// The largest `β ≤ remaining` whose tempered update keeps
     /// `stage_ess × n` effective particles (bisection in log β).
+    ///
+    /// On the host an equally weighted cloud's comparisons are settled by
+    /// rigorous bounds on the pass's result where they can be
+    /// ([`ess_bounds`]), the pass run only where they cannot: the same
+    /// comparisons, so the same β.
     pub(super) fn stage_beta(&self, remaining: f32) -> f32 {
         let target = self.config.stage_ess * self.len as f32;
         if self.ess_with(remaining) >= target {
             return remaining;
         }
+        #[cfg(not(target_arch = "arm"))]
+        let (bins, mut misses) = (
+            A::float_log_weights(&self.logw[..self.len])
+                .and_then(|w| ess_bounds::DepthBins::new(w, &self.scratch[..self.len], remaining)),
+            0u32,
+        );
         let (mut lo, mut hi) = (math::ln(remaining) - 30.0, math::ln(remaining));
         for _ in 0..24 {
             let mid = 0.5 * (lo + hi);
-            if self.ess_with(math::exp(mid)) >= target {
+            let beta = math::exp(mid);
+            #[cfg(not(target_arch = "arm"))]
+            let settled = match bins.as_ref().filter(|_| misses < BOUND_MISSES) {
+                Some(b) => {
+                    let d = b.decide(beta, target);
+                    misses = if d.is_some() { 0 } else { misses + 1 };
+                    d
+                }
+                None => None,
+            };
+            #[cfg(target_arch = "arm")]
+            let settled = None;
+            if settled.unwrap_or_else(|| self.ess_with(beta) >= target) {
                 lo = mid;
             } else {
                 hi = mid;

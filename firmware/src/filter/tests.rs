@@ -654,6 +654,112 @@ fn the_prior_mass_follows_every_change_of_the_weights() {
     );
 }
 
+/// The effective sample size as it was computed before its passes went
+/// lane by lane: a running maximum and the weights summed into lane
+/// `i mod LANES` in one loop. The lane form must give its bits.
+fn ess_running(logw: &[f32], ll: &[u32], beta: f32) -> f32 {
+    let v = |(w, l): (&f32, &u32)| *w + beta * f32::from_bits(*l);
+    let m = logw
+        .iter()
+        .zip(ll)
+        .map(v)
+        .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m));
+    if !m.is_finite() {
+        return 0.0;
+    }
+    let (mut a, mut b) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for (i, p) in logw.iter().zip(ll).enumerate() {
+        let w = kernel::exp_neg(v(p) - m);
+        a[i % LANES] += w;
+        b[i % LANES] += w * w;
+    }
+    let (s1, s2): (f32, f32) = (a.iter().sum(), b.iter().sum());
+    let e = s1 * s1 / s2;
+    if e.is_finite() {
+        e
+    } else {
+        0.0
+    }
+}
+
+#[test]
+fn the_lane_ess_gives_the_running_forms_bits() {
+    // Clouds of every shape the stages see (equal and unequal prior
+    // weights, one dominant particle, floors far below, signed zeros at
+    // the top), lengths around the lanes and the blocks, β over the
+    // bisection's range: the lane passes (both forms) give the bits of
+    // the running ones.
+    let mut r = rng(41);
+    let n = 3 * BLOCK + 7;
+    let mut logw = [0.0f32; 3 * BLOCK + 7];
+    let mut ll = [0u32; 3 * BLOCK + 7];
+    for shape in 0..6 {
+        for i in 0..n {
+            logw[i] = match shape {
+                0 | 1 => 0.0,
+                2 => sampling::uniform_in(&mut r, -90.0, 0.0),
+                _ => sampling::uniform_in(&mut r, -5.0, 0.0),
+            };
+            let l = match shape {
+                1 => -3.0,
+                3 => {
+                    if i % 17 == 0 {
+                        -1e30
+                    } else {
+                        sampling::uniform_in(&mut r, -4000.0, -3000.0)
+                    }
+                }
+                4 => -0.0,
+                _ => sampling::uniform_in(&mut r, -200.0, 0.0),
+            };
+            ll[i] = f32::to_bits(l);
+        }
+        if shape == 5 {
+            ll[n / 2] = 0.0f32.to_bits();
+            ll[n / 3] = (-0.0f32).to_bits();
+        }
+        for len in [0, 1, 3, 4, 5, BLOCK - 1, BLOCK, BLOCK + 3, n] {
+            for beta in [0.0, 1e-9, 3e-4, 0.01, 0.2, 1.0, 7.0] {
+                let (w, l) = (&logw[..len], &ll[..len]);
+                let want = ess_running(w, l, beta);
+                let got = ess(w, Some(l), beta);
+                assert_eq!(got.to_bits(), want.to_bits(), "{shape} {len} {beta}");
+                let m = max_of_zip_for_test(w, l, beta);
+                let weight = |w: f32, l: u32| kernel::exp_neg((w + beta * f32::from_bits(l)) - m);
+                let (a, b) = (
+                    form::lane_sums2_zip(w, l, weight),
+                    arm_form::lane_sums2_zip(w, l, weight),
+                );
+                assert_eq!(
+                    (a.0.to_bits(), a.1.to_bits()),
+                    (b.0.to_bits(), b.1.to_bits()),
+                    "{shape} {len} {beta}"
+                );
+            }
+            let (w, zeros) = (&logw[..len], &[0u32; 3 * BLOCK + 7][..len]);
+            assert_eq!(
+                ess(w, None, 0.0).to_bits(),
+                ess_running(w, zeros, 0.0).to_bits(),
+                "{shape} {len}"
+            );
+        }
+    }
+    // `exp_neg` of both zeros is the same: where the lanes' maximum is a
+    // zero of the other sign, `v − m` differs only for `v = ±0`.
+    assert_eq!(
+        kernel::exp_neg(0.0).to_bits(),
+        kernel::exp_neg(-0.0).to_bits()
+    );
+}
+
+/// The largest tempered log-weight, as the running form takes it.
+fn max_of_zip_for_test(logw: &[f32], ll: &[u32], beta: f32) -> f32 {
+    logw.iter()
+        .zip(ll)
+        .map(|(w, l)| *w + beta * f32::from_bits(*l))
+        .fold(f32::NEG_INFINITY, |m, x| kernel::max(x, m))
+}
+
 #[test]
 fn both_weighing_loops_give_the_same_bits() {
     // The board takes the block's largest updated log-weight in the loop

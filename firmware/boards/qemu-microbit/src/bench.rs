@@ -10,10 +10,14 @@ use firmware::hil::HilNode;
 use crate::{cycles, exit, fail};
 
 /// `(particles, detections, measured steps, sensing)`, known ids: the
+/// micro:bit fixed-point node's capacity at ten detections (112 × 10: what
+/// issue 14's "400 × 10 at 5 Hz in a quarter of a 16 MHz nRF51" is at the
+/// particles its 16 KB holds, `src/bin/qemu-microbit-fixed.rs`) and the
 /// issue-14 cases (100 × 1, 400 × 1, 400 × 10), enough steps that each is
 /// millions of instructions, so the 40-instruction tick and the clock reads
 /// are far below 0.1%.
-pub const CASES: [bench_scenario::Case; 3] = [
+pub const CASES: [bench_scenario::Case; 4] = [
+    (112, 10, 40, Sensing::KNOWN),
     (100, 1, 100, Sensing::KNOWN),
     (400, 1, 30, Sensing::KNOWN),
     (400, 10, 20, Sensing::KNOWN),

@@ -300,6 +300,7 @@ impl Arith for Fixed {
     const ANGLE_ZERO: u32 = 0;
     const LOGW_ZERO: i32 = 0;
     const CONVERGED_M: f32 = 0.05;
+    const FEWER_F32_OPS: bool = true;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M

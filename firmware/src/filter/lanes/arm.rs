@@ -8,6 +8,15 @@ use crate::filter::moments::{moment_offsets, moment_weight, BlockParticles, Mome
 use crate::math::kernel;
 use crate::model::Pose;
 
+/// Whether the known sweep takes own-class pairs in its slots: not on the
+/// Cortex-M, where the instantiations would cost flash for little (a
+/// scalar loop gains less from whole groups); a pair there is the class
+/// path's own two-candidate sweep, the same bits.
+// (The host's tests compile this form for its loops, not for this switch:
+// the QEMU golden traces hold the Cortex-M's pairs to the host's.)
+#[cfg_attr(test, allow(dead_code))]
+pub const PAIRED_SLOTS: bool = false;
+
 /// The trip count of a sweep over `n ≤ BLOCK` particles (a scalar FPU
 /// gains nothing from a constant-trip copy of the loop).
 #[inline(always)]
@@ -122,4 +131,34 @@ pub fn moment_lanes(p: &BlockParticles, vmax: f32, origin: Pose) -> MomentLanes 
         }
     }
     out
+}
+
+/// `(Σw, Σw²)` over the non-negative weights `weight(xᵢ, yᵢ)` of the
+/// pairs of `xs` and `ys`: weight `i` goes to lane `i mod LANES`, the
+/// lanes are added in order. In one loop, four weights a trip with the
+/// eight sums in registers (a scalar FPU gains nothing from a pass of its
+/// own), then the remainder.
+#[inline(always)]
+pub fn lane_sums2_zip<X: Copy, Y: Copy>(
+    xs: &[X],
+    ys: &[Y],
+    weight: impl Fn(X, Y) -> f32,
+) -> (f32, f32) {
+    let (mut a, mut b) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let n = xs.len().min(ys.len());
+    let (xc, yc) = (xs[..n].chunks_exact(LANES), ys[..n].chunks_exact(LANES));
+    let (xt, yt) = (xc.remainder(), yc.remainder());
+    for (x, y) in xc.zip(yc) {
+        for l in 0..LANES {
+            let w = weight(x[l], y[l]);
+            a[l] += w;
+            b[l] += w * w;
+        }
+    }
+    for (l, (x, y)) in xt.iter().zip(yt).enumerate() {
+        let w = weight(*x, *y);
+        a[l] += w;
+        b[l] += w * w;
+    }
+    (a.iter().sum(), b.iter().sum())
 }

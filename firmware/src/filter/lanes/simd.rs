@@ -8,6 +8,11 @@ use crate::filter::moments::{moment_offsets, moment_weight, BlockParticles, Mome
 use crate::math::kernel;
 use crate::model::Pose;
 
+/// Whether the known sweep takes own-class pairs in its slots (one instantiation a
+/// pattern of pairs in a group of four): on the host, where a sweep costs its
+/// loads and stores, keeping the groups whole pays for the code.
+pub const PAIRED_SLOTS: bool = true;
+
 /// The trip count of a sweep over `n ≤ BLOCK` particles: a full block's is
 /// the constant [`BLOCK`], so the compiler vectorises it without a
 /// remainder.
@@ -122,4 +127,45 @@ pub fn moment_lanes(p: &BlockParticles, vmax: f32, origin: Pose) -> MomentLanes 
         dot(&w, p.c),
         dot(&w, p.s),
     ]
+}
+
+/// `(Σw, Σw²)` over the non-negative weights `weight(xᵢ, yᵢ)` of the
+/// pairs of `xs` and `ys`: weight `i` goes to lane `i mod LANES`, the
+/// lanes are added in order. A block's weights first, into an array (a
+/// loop the compiler vectorises with `exp_neg`'s select kept a select),
+/// zero past the end up to a whole number of lanes (a zero changes no sum
+/// of non-negative terms), then their lane sums, `Σw` and `Σw²` each in
+/// a loop of its own.
+#[inline(always)]
+pub fn lane_sums2_zip<X: Copy, Y: Copy>(
+    xs: &[X],
+    ys: &[Y],
+    weight: impl Fn(X, Y) -> f32,
+) -> (f32, f32) {
+    let (mut a, mut b) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let n = xs.len().min(ys.len());
+    let mut w = [0.0f32; BLOCK];
+    for (xb, yb) in xs[..n].chunks(BLOCK).zip(ys[..n].chunks(BLOCK)) {
+        let len = sweep_len(xb.len());
+        let (xb, yb) = (&xb[..len], &yb[..len]);
+        for k in 0..len {
+            w[k] = weight(xb[k], yb[k]);
+        }
+        let m = len.next_multiple_of(LANES);
+        w[len..m].fill(0.0);
+        // Two reductions of their own (one packed add, or a multiply and
+        // an add, per chunk): interleaved, the compiler packs `a` and `b`
+        // together and shuffles.
+        for c in w[..m].chunks_exact(LANES) {
+            for l in 0..LANES {
+                a[l] += c[l];
+            }
+        }
+        for c in w[..m].chunks_exact(LANES) {
+            for l in 0..LANES {
+                b[l] += c[l] * c[l];
+            }
+        }
+    }
+    (a.iter().sum(), b.iter().sum())
 }
