@@ -45,6 +45,10 @@ pub mod fixed_point {
     };
 }
 
+/// Fractional bits of [`Arith::normal_terms`]'s integers (in match-weight
+/// units).
+pub(crate) const NORMAL_FRAC: u32 = 32;
+
 mod sealed {
     pub trait Sealed {}
 }
@@ -110,6 +114,20 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// costs ~75 instructions, and the refinement's are most of what is
     /// left per step.
     const FEWER_F32_OPS: bool;
+    /// Whether the refinement sums its Gauss–Newton normal equations in
+    /// integers where [`Self::normal_terms`] can (`Fixed`), or adds every
+    /// bearing in `f32` as tuned (`Float`: its bits, the goldens).
+    #[doc(hidden)]
+    const INTEGER_NORMAL: bool;
+    /// A refinement target (landmark, bearing and match weight) as
+    /// [`Self::normal_terms`] reads it, converted once an update (for
+    /// `Float` nothing: its `f32` code reads the target itself).
+    #[doc(hidden)]
+    type RefTarget: Copy + Debug + Default;
+    /// The refinement's pose as [`Self::normal_terms`] reads it, converted
+    /// once a Gauss–Newton iterate.
+    #[doc(hidden)]
+    type RefAt: Copy + Debug;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -139,6 +157,35 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// relative plus 10⁻⁹ and 0 from 31 nats on, where a soft-float `exp`
     /// costs the M0 ~2 500 instructions).
     fn exp_neg(x: f32) -> f32;
+    /// [`Self::RefTarget`] of landmark `(lx, ly)`, bearing `z` and match
+    /// weight `w` (in `[0, 1]`).
+    #[doc(hidden)]
+    fn ref_target(lx: f32, ly: f32, z: f32, w: f32) -> Self::RefTarget;
+    /// [`Self::RefAt`] of the pose `p`.
+    #[doc(hidden)]
+    fn ref_at(p: Pose) -> Self::RefAt;
+    /// One bearing's terms of the refinement's Gauss–Newton normal
+    /// equations at `at`, in integers: the information's upper triangle,
+    /// the gradient and `w e²`, in Q32 of the match weight (the refinement
+    /// sums them and multiplies by `1/σ²` once an iterate); `None` where the
+    /// refinement's `f32` code is to add the bearing (for `Float` always:
+    /// its bits as tuned; for `Fixed` outside the integers' ranges,
+    /// `arith/fixed/normal.rs`). Where a soft-float operation costs the
+    /// Cortex-M0 ~75 instructions, a bearing's ~28 of them and its `atan2`
+    /// were most of the refinement.
+    #[doc(hidden)]
+    fn normal_terms(at: &Self::RefAt, t: &Self::RefTarget) -> Option<[i64; 10]>;
+    /// The wrapped innovation of `t`'s bearing at `at`, radians, where the
+    /// arithmetic has an integer one (`Fixed`: the same CORDIC as
+    /// [`Self::normal_terms`]); `None`: the refinement's `f32` code
+    /// computes it (`Float` always, its bits as tuned).
+    #[doc(hidden)]
+    fn ref_innovation(at: &Self::RefAt, t: &Self::RefTarget) -> Option<f32>;
+    /// One of [`Self::normal_terms`]' sums as an `f32` (`v · 2^−NORMAL_FRAC`).
+    #[doc(hidden)]
+    fn normal_f32(v: i64) -> f32 {
+        v as f32 * (1.0 / (1u64 << NORMAL_FRAC) as f32)
+    }
 
     /// One block's lanes as `f32` slices (for `Float` the lanes themselves).
     #[allow(clippy::type_complexity)]
@@ -295,6 +342,9 @@ impl Arith for Float {
     const LOGW_ZERO: f32 = 0.0;
     const CONVERGED_M: f32 = 0.0;
     const FEWER_F32_OPS: bool = false;
+    const INTEGER_NORMAL: bool = false;
+    type RefTarget = ();
+    type RefAt = ();
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
@@ -331,6 +381,18 @@ impl Arith for Float {
     #[inline(always)]
     fn exp_neg(x: f32) -> f32 {
         kernel::exp_neg(x)
+    }
+    #[inline(always)]
+    fn ref_target(_: f32, _: f32, _: f32, _: f32) {}
+    #[inline(always)]
+    fn ref_at(_: Pose) {}
+    #[inline(always)]
+    fn normal_terms(_: &(), _: &()) -> Option<[i64; 10]> {
+        None
+    }
+    #[inline(always)]
+    fn ref_innovation(_: &(), _: &()) -> Option<f32> {
+        None
     }
 
     #[inline(always)]

@@ -339,9 +339,10 @@ type Groups = heapless::Vec<(u8, f32), { crate::hal::MAX_DETECTIONS }>;
 /// innovation `gate` at `p`, and the sum of their squared innovations.
 fn known_inside<A: Arith>(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
     let (mut inside, mut sum) = (0usize, 0.0f32);
+    let at = A::ref_at(p);
     for a in assoc {
         if let Target::Known { x, y } = a.target {
-            let e = wrap(a.bearing - bearing_from::<A>(p, x, y));
+            let e = innovation::<A>(&at, p, (x, y), a.bearing);
             let e2 = e * e;
             if e2 <= gate {
                 inside += 1;
@@ -350,6 +351,15 @@ fn known_inside<A: Arith>(p: Pose, assoc: &[Assoc], gate: f32) -> (usize, f32) {
         }
     }
     (inside, sum)
+}
+
+/// The wrapped innovation of bearing `z` to landmark `l` at `p` (`at`: the
+/// same in the arithmetic's formats, [`Arith::ref_innovation`]).
+fn innovation<A: Arith>(at: &A::RefAt, p: Pose, l: (f32, f32), z: f32) -> f32 {
+    match A::ref_innovation(at, &A::ref_target(l.0, l.1, z, 1.0)) {
+        Some(e) => e,
+        None => wrap(z - bearing_from::<A>(p, l.0, l.1)),
+    }
 }
 
 /// Adds one bearing `z` to landmark `l`, weighed `wv` (its weight over the
@@ -409,6 +419,89 @@ fn add_jacobian_outer<A: Arith>(info: &mut Sym, h0: f32, h1: f32, s: f32) -> (f3
     info[4] -= a1;
     info[5] += s;
     (a0, a1)
+}
+
+/// The refinement's targets in the arithmetic's own formats
+/// ([`Arith::RefTarget`]), converted once a match (an update, for ids).
+type RefTargets<A> = heapless::Vec<<A as Arith>::RefTarget, { 3 * crate::hal::MAX_DETECTIONS }>;
+
+/// [`RefTargets`] of `targets`.
+fn ref_targets<A: Arith>(targets: &[Target5], out: &mut RefTargets<A>) {
+    out.clear();
+    for &(lx, ly, z, w, _) in targets {
+        // Cannot overflow: as many as the targets.
+        let _ = out.push(A::ref_target(lx, ly, z, w));
+    }
+}
+
+/// One Gauss–Newton iterate's normal equations: the information, the
+/// gradient and the weighted squared innovations, summed bearing by
+/// bearing. Where the arithmetic has an integer form of a bearing's terms
+/// ([`Arith::normal_terms`], `Fixed`), they are summed in `i64` and
+/// converted to `f32` once, at [`Normal::finish`]; the rest (all of
+/// `Float`'s, bit for bit as [`add_bearing`] always added them) in `f32`.
+struct Normal {
+    info: Sym,
+    g: [f32; 3],
+    sq: f32,
+    inv_var: f32,
+    ints: [i64; 10],
+    any: bool,
+}
+
+impl Normal {
+    /// From the prior information `info` and gradient `g`, for bearings of
+    /// variance `1 / inv_var`.
+    fn start(info: Sym, g: [f32; 3], inv_var: f32) -> Self {
+        Normal {
+            info,
+            g,
+            sq: 0.0,
+            inv_var,
+            ints: [0; 10],
+            any: false,
+        }
+    }
+
+    /// Adds bearing `z` to landmark `l` at `x`, weighed `w` (`t`, `at`: the
+    /// same in the arithmetic's formats).
+    #[allow(clippy::too_many_arguments)]
+    fn add<A: Arith>(
+        &mut self,
+        at: &A::RefAt,
+        t: &A::RefTarget,
+        x: Pose,
+        l: (f32, f32),
+        z: f32,
+        w: f32,
+    ) {
+        match A::normal_terms(at, t) {
+            Some(terms) => {
+                for (s, v) in self.ints.iter_mut().zip(&terms) {
+                    *s += *v;
+                }
+                self.any = true;
+            }
+            None => {
+                self.sq += add_bearing::<A>(&mut self.info, &mut self.g, x, l, z, w * self.inv_var);
+            }
+        }
+    }
+
+    /// The information, the gradient and the weighted squared innovations.
+    fn finish<A: Arith>(mut self) -> (Sym, [f32; 3], f32) {
+        if self.any {
+            let f = |v: i64| A::normal_f32(v) * self.inv_var;
+            for (s, v) in self.info.iter_mut().zip(&self.ints[..6]) {
+                *s += f(*v);
+            }
+            for (s, v) in self.g.iter_mut().zip(&self.ints[6..9]) {
+                *s += f(*v);
+            }
+            self.sq += f(self.ints[9]);
+        }
+        (self.info, self.g, self.sq)
+    }
 }
 
 /// Whether the update has at least [`MIN_DETECTIONS_TO_DISAGREE`]
@@ -725,10 +818,14 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let e = wrap(z - bearing_from::<A>(p, x, y));
             -inv2var * e * e
         };
+        let at = A::ref_at(p);
         let mut sum = 0.0f32;
         for a in assoc {
             match a.target {
-                Target::Known { x, y } => sum += kernel::max(ll(a.bearing, x, y), floor),
+                Target::Known { x, y } => {
+                    let e = innovation::<A>(&at, p, (x, y), a.bearing);
+                    sum += kernel::max(-inv2var * e * e, floor);
+                }
                 Target::Class(class) => {
                     let mut best = class_floor;
                     for l in map.iter().filter(|l| l.class == class) {
@@ -787,16 +884,38 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         let info0 = inverse(&wide)?;
         let inv_var = 1.0 / var;
+        // The known ids' targets in the arithmetic's formats, once.
+        let mut refs: RefTargets<A> = heapless::Vec::new();
+        if A::INTEGER_NORMAL {
+            for a in assoc {
+                if let Target::Known { x: lx, y: ly } = a.target {
+                    // Cannot overflow: one per detection.
+                    let _ = refs.push(A::ref_target(lx, ly, a.bearing, 1.0));
+                }
+            }
+        }
         let mut x = m;
         for _ in 0..LOCAL_ITERATIONS {
-            let mut info = info0;
-            let mut g = mul_vec(&info0, diff(m, x));
-            for a in assoc {
-                let Target::Known { x: lx, y: ly } = a.target else {
-                    continue;
-                };
-                add_bearing::<A>(&mut info, &mut g, x, (lx, ly), a.bearing, inv_var);
-            }
+            let g0 = mul_vec(&info0, diff(m, x));
+            let known = assoc.iter().filter_map(|a| match a.target {
+                Target::Known { x, y } => Some((x, y, a.bearing)),
+                Target::Class(_) => None,
+            });
+            let (info, g) = if A::INTEGER_NORMAL {
+                let mut normal = Normal::start(info0, g0, inv_var);
+                let at = A::ref_at(x);
+                for ((lx, ly, z), t) in known.zip(&refs) {
+                    normal.add::<A>(&at, t, x, (lx, ly), z, 1.0);
+                }
+                let (info, g, _) = normal.finish::<A>();
+                (info, g)
+            } else {
+                let (mut info, mut g) = (info0, g0);
+                for (lx, ly, z) in known {
+                    add_bearing::<A>(&mut info, &mut g, x, (lx, ly), z, inv_var);
+                }
+                (info, g)
+            };
             let step = mul_vec(&inverse(&info)?, g);
             x = Pose {
                 x: x.x + step[0],
@@ -956,13 +1075,14 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             }
         }
         let lms = map.landmarks();
+        let ref_at = A::ref_at(at);
         let g = |t: Option<(f32, u16)>| t.map_or(0.0, |t| A::exp_neg(-t.0 * (0.5 / var)));
         let in_gate = |t: Option<(f32, u16)>| t.filter(|t| t.0 <= gate);
         let mut agreeing = 0usize;
         for (a, n) in assoc.iter().zip(&near) {
             match a.target {
                 Target::Known { x, y } => {
-                    let e = wrap(a.bearing - bearing_from::<A>(at, x, y));
+                    let e = innovation::<A>(&ref_at, at, (x, y), a.bearing);
                     if e * e <= gate {
                         let g1 = A::exp_neg(-e * e * (0.5 / var));
                         // Cannot overflow: three targets per detection at most.
@@ -1049,20 +1169,38 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let rematch = assoc.iter().any(|a| matches!(a.target, Target::Class(_)));
         let info0 = inverse(&prior.cov)?;
         let inv_var = 1.0 / var;
+        let mut refs: RefTargets<A> = heapless::Vec::new();
+        if A::INTEGER_NORMAL {
+            ref_targets::<A>(&targets, &mut refs);
+        }
         let mut x = m;
         let mut cov = prior.cov;
         let mut pull = None;
         for _ in 0..ITERATIONS {
-            let mut info = info0;
             if rematch && x != m {
                 self.match_targets(x, assoc, map, gate, &mut targets, &mut groups);
+                if A::INTEGER_NORMAL {
+                    ref_targets::<A>(&targets, &mut refs);
+                }
             }
-            let mut g = mul_vec(&info0, diff(m, x));
-            let (mut sq, mut weight) = (0.0f32, 0.0f32);
-            for &(lx, ly, z, w, _) in &targets {
-                sq += add_bearing::<A>(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
-                weight += w;
-            }
+            let g0 = mul_vec(&info0, diff(m, x));
+            let mut weight = 0.0f32;
+            let (info, g, sq) = if A::INTEGER_NORMAL {
+                let mut normal = Normal::start(info0, g0, inv_var);
+                let at = A::ref_at(x);
+                for (&(lx, ly, z, w, _), t) in targets.iter().zip(&refs) {
+                    normal.add::<A>(&at, t, x, (lx, ly), z, w);
+                    weight += w;
+                }
+                normal.finish::<A>()
+            } else {
+                let (mut info, mut g, mut sq) = (info0, g0, 0.0f32);
+                for &(lx, ly, z, w, _) in &targets {
+                    sq += add_bearing::<A>(&mut info, &mut g, x, (lx, ly), z, w * inv_var);
+                    weight += w;
+                }
+                (info, g, sq)
+            };
             cov = inverse(&info)?;
             let step = mul_vec(&cov, g);
             // At the prior mean the prior adds nothing to the gradient,
@@ -1127,6 +1265,7 @@ fn observed_cov<A: Arith>(
 ) -> Option<Sym> {
     let mut info = *info0;
     let inv_var = 1.0 / var;
+    let at = A::ref_at(x);
     let mut rest = targets;
     for &(count, rho) in groups {
         let n = usize::from(count).min(rest.len()).min(3);
@@ -1146,7 +1285,10 @@ fn observed_cov<A: Arith>(
             }
             live[k] = true;
             hs[k] = [dy / r2, -dx / r2, -1.0];
-            let e = wrap(z - (A::atan2(dy, dx) - x.theta));
+            let e = match A::ref_innovation(&at, &A::ref_target(lx, ly, z, 1.0)) {
+                Some(e) => e,
+                None => wrap(z - (A::atan2(dy, dx) - x.theta)),
+            };
             es[k] = e;
             gs[k] = odds * A::exp_neg(-e * e * (0.5 * inv_var));
         }

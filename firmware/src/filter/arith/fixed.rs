@@ -59,6 +59,7 @@ use crate::sampling;
 pub use fixed::types::I16F16;
 use rand_core::Rng;
 
+mod normal;
 mod weights;
 
 /// Positions accepted, metres (either sign).
@@ -301,6 +302,9 @@ impl Arith for Fixed {
     const LOGW_ZERO: i32 = 0;
     const CONVERGED_M: f32 = 0.05;
     const FEWER_F32_OPS: bool = true;
+    const INTEGER_NORMAL: bool = true;
+    type RefTarget = normal::FixedTarget;
+    type RefAt = normal::FixedAt;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -326,6 +330,21 @@ impl Arith for Fixed {
     }
     fn exp_neg(x: f32) -> f32 {
         exp_neg_f32(x)
+    }
+    fn ref_target(lx: f32, ly: f32, z: f32, w: f32) -> normal::FixedTarget {
+        normal::target(lx, ly, z, w)
+    }
+    fn ref_at(p: Pose) -> normal::FixedAt {
+        normal::at(p)
+    }
+    fn normal_terms(at: &normal::FixedAt, t: &normal::FixedTarget) -> Option<[i64; 10]> {
+        normal::terms(at, t)
+    }
+    fn normal_f32(v: i64) -> f32 {
+        normal::q32_f32(v)
+    }
+    fn ref_innovation(at: &normal::FixedAt, t: &normal::FixedTarget) -> Option<f32> {
+        normal::innovation(at, t)
     }
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
