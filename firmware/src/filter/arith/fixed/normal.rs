@@ -73,7 +73,8 @@ pub struct FixedAt {
 
 /// `lx`, `ly`, `z`, `w` in the lanes' formats (see [`FixedTarget`]).
 pub fn target(lx: f32, ly: f32, z: f32, w: f32) -> FixedTarget {
-    let ok = Fixed::pos_fits(lx) && Fixed::pos_fits(ly) && z.is_finite() && (0.0..=1.0).contains(&w);
+    let ok =
+        Fixed::pos_fits(lx) && Fixed::pos_fits(ly) && z.is_finite() && (0.0..=1.0).contains(&w);
     if !ok {
         return FixedTarget::default();
     }
@@ -133,8 +134,9 @@ const TURNS_Q2: u64 = (17_179_869_184.0 / core::f64::consts::TAU + 0.5) as u64;
 
 /// `v` radians as a binary angle (`round(v · 2³² / 2π)`, wrapped), from
 /// `v`'s bits: one integer product where the lanes' `turns` takes a
-/// soft-float wrap, product and `roundf`; within a unit of it for
-/// `|v| ≤ π`, and wrapping for any finite `v` (a subnormal gives 0).
+/// soft-float wrap, product and `roundf`; within `turns`' own rounding of
+/// its `f32` product for `|v| ≤ π` (128 units at π; this one is within a
+/// unit), and wrapping for any finite `v` (a subnormal gives 0).
 fn turn_bits(v: f32) -> u32 {
     let b = v.to_bits();
     let e = ((b >> 23) & 0xFF) as i32;
@@ -436,7 +438,9 @@ mod tests {
             let (q, e) = (want[5], want[8].abs() / want[5].max(1.0));
             let h = want[2].abs() + want[4].abs() + q;
             for (kind, range, de) in [(0usize, 0..6, 0.0), (1, 6..10, h * (1.0 + 2.0 * e))] {
-                let big = want[range.clone()].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let big = want[range.clone()]
+                    .iter()
+                    .fold(0.0f64, |m, v| m.max(v.abs()));
                 for i in range {
                     let err = (got[i] as f64 - want[i]).abs();
                     let tol = 1e-6 * big + 6e-7 * de + 16.0;
@@ -485,8 +489,8 @@ mod tests {
     }
 
     /// The bit conversions are the lanes' own (`pos_bits`, `turns`): the
-    /// same I16F16 bits, and the turns within a unit for a wrapped angle
-    /// (and wrapping for any other).
+    /// same I16F16 bits, and the turns within `turns`' `f32` rounding for
+    /// a wrapped angle (and wrapping for any other).
     #[test]
     fn the_bit_conversions_are_the_lanes() {
         use super::super::{pos_bits, turns};
@@ -502,13 +506,14 @@ mod tests {
                 assert_eq!(q_bits(v, 16), pos_bits(v), "{v}");
             }
             let a = (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * core::f32::consts::PI;
+            // `turns` rounds its `f32` product to 24 bits: 128 units at π.
             let d = turn_bits(a).wrapping_sub(turns(a)) as i32;
-            assert!(d.abs() <= 1, "{a}: {d}");
+            assert!(d.abs() <= 129, "{a}: {d}");
             // Off the circle: the same direction, to the rounding of
             // `turns`' `f32` wrap (an ulp of 40 rad, ~2 600 units).
             let big = a + 6.0 * core::f32::consts::TAU;
             let d = turn_bits(big).wrapping_sub(turns(big)) as i32;
-            assert!(d.abs() <= 4_096, "{big}: {d}");
+            assert!(d.abs() <= 4_096 + 129, "{big}: {d}");
         }
         assert_eq!(q_bits(0.5, 30), 1 << 29);
         assert_eq!(q_bits(1.0, 30), 1 << 30);
@@ -523,11 +528,14 @@ mod tests {
     fn the_q32_conversion_is_the_f32_to_its_24_bits() {
         let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(29);
         for k in 0..100_000u32 {
-            let v = (u64::from(rng.next_u32()) << 32 | u64::from(rng.next_u32())) as i64
-                >> (k % 63);
+            let v =
+                (u64::from(rng.next_u32()) << 32 | u64::from(rng.next_u32())) as i64 >> (k % 63);
             let want = v as f64 / 4_294_967_296.0;
             let got = f64::from(q32_f32(v));
-            assert!((got - want).abs() <= want.abs() * 1.2e-7, "{v}: {got} {want}");
+            assert!(
+                (got - want).abs() <= want.abs() * 1.2e-7,
+                "{v}: {got} {want}"
+            );
         }
         assert_eq!(q32_f32(0), 0.0);
         assert_eq!(q32_f32(1 << 32), 1.0);
@@ -540,7 +548,11 @@ mod tests {
     fn the_reciprocal_is_within_a_few_units() {
         let mut rng = rand_xorshift::XorShiftRng::seed_from_u64(3);
         for k in 0..100_000u32 {
-            let m = if k < 2 { [1u32 << 31, u32::MAX][k as usize] } else { rng.next_u32() | 1 << 31 };
+            let m = if k < 2 {
+                [1u32 << 31, u32::MAX][k as usize]
+            } else {
+                rng.next_u32() | 1 << 31
+            };
             let want = 9_223_372_036_854_775_808.0 / f64::from(m);
             let got = recip(m) as f64;
             assert!((got - want).abs() <= 4.0, "{m}: {got} {want}");
