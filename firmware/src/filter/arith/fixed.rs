@@ -29,7 +29,10 @@
 //!   float code on the lanes' `f32` views.
 //! - **the refinement's bearings** ([`Arith::atan2`]): an integer CORDIC on
 //!   the `f32`s' mantissas ([`atan2_f32`], within 1 µrad), not the
-//!   soft-float `atan2`.
+//!   soft-float `atan2`; and its Gauss–Newton normal equations and
+//!   innovations from the targets and pose in the lanes' formats
+//!   (`normal`: `Arith::normal_terms`, `Arith::ref_innovation`), the
+//!   sums in `i64`, converted to `f32` once an iterate.
 //! - **the weights** (`weights`): log-weights in Q12 nats (`i32`), the
 //!   moments of the updated weights in integers (an integer `exp`, `i32`
 //!   sums with per-block shifts), the effective sample size, applying an
@@ -38,7 +41,8 @@
 //!
 //! What stays `f32`, once a block or a step: adding up the blocks' sums and
 //! the estimate from them, tempering's control (the bisection for `β`),
-//! refinement, roughening, the camera terms (docs/BENCHMARKS.md, issue 14,
+//! the rest of the refinement (its covariances, the observed information,
+//! the drift test), roughening, the camera terms (docs/BENCHMARKS.md, issue 14,
 //! says what each costs on the M0).
 //!
 //! Out-of-range input is refused, never wrapped: a position beyond

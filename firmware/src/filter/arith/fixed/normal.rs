@@ -135,8 +135,8 @@ const TURNS_Q2: u64 = (17_179_869_184.0 / core::f64::consts::TAU + 0.5) as u64;
 /// `v` radians as a binary angle (`round(v · 2³² / 2π)`, wrapped), from
 /// `v`'s bits: one integer product where the lanes' `turns` takes a
 /// soft-float wrap, product and `roundf`; within `turns`' own rounding of
-/// its `f32` product for `|v| ≤ π` (128 units at π; this one is within a
-/// unit), and wrapping for any finite `v` (a subnormal gives 0).
+/// its `f32` constant and product for `|v| ≤ π` (up to ~200 units at π;
+/// this one is within a unit), and wrapping for any finite `v` (a subnormal gives 0).
 fn turn_bits(v: f32) -> u32 {
     let b = v.to_bits();
     let e = ((b >> 23) & 0xFF) as i32;
@@ -506,21 +506,23 @@ mod tests {
                 assert_eq!(q_bits(v, 16), pos_bits(v), "{v}");
             }
             let a = (rng.next_u32() as f32 / u32::MAX as f32 - 0.5) * 2.0 * core::f32::consts::PI;
-            // `turns` rounds its `f32` product to 24 bits: 128 units at π.
+            // `turns` rounds its `f32` constant and product to 24 bits:
+            // up to ~200 units at π.
             let d = turn_bits(a).wrapping_sub(turns(a)) as i32;
-            assert!(d.abs() <= 129, "{a}: {d}");
+            assert!(d.abs() <= 256, "{a}: {d}");
             // Off the circle: the same direction, to the rounding of
             // `turns`' `f32` wrap (an ulp of 40 rad, ~2 600 units).
             let big = a + 6.0 * core::f32::consts::TAU;
             let d = turn_bits(big).wrapping_sub(turns(big)) as i32;
-            assert!(d.abs() <= 4_096 + 129, "{big}: {d}");
+            assert!(d.abs() <= 4_096 + 256, "{big}: {d}");
         }
         assert_eq!(q_bits(0.5, 30), 1 << 29);
         assert_eq!(q_bits(1.0, 30), 1 << 30);
         assert_eq!(q_bits(-1.5 / 65_536.0, 16), -2);
         assert_eq!(q_bits(1e-40, 16), 0);
-        assert_eq!(turn_bits(core::f32::consts::PI), 1 << 31);
-        assert_eq!(turn_bits(-0.5 * core::f32::consts::PI), 3 << 30);
+        // `f32`'s π is 8.7·10⁻⁸ rad over π: 60 units.
+        assert_eq!(turn_bits(core::f32::consts::PI), (1 << 31) + 60);
+        assert_eq!(turn_bits(-0.5 * core::f32::consts::PI), (3 << 30) - 30);
         assert_eq!(turn_bits(3e38), turn_bits(3e38)); // finite, no panic
     }
 
