@@ -103,24 +103,6 @@ pub fn hashed_normals(key: u32, i: u32) -> (f32, f32) {
     )
 }
 
-/// A bound on the magnitude [`irwin_hall`] returns (`510 / 147.8 = 3.4506`).
-pub const IRWIN_HALL_MAX: f32 = 3.451;
-
-/// Three approximately normal variates for item `i` of a batch keyed by
-/// `key`: hashes of `(key, 3i)`, `(key, 3i + 1)` and `(key, 3i + 2)`, all
-/// distinct inputs for `i < 2³²/3` (the step is odd), so no two variates of
-/// a batch share a hash.
-#[inline(always)]
-pub fn hashed_normals3(key: u32, i: u32) -> (f32, f32, f32) {
-    const GOLDEN: u32 = 0x9e37_79b9;
-    let a = key.wrapping_add(i.wrapping_mul(3).wrapping_mul(GOLDEN));
-    (
-        irwin_hall(mix32(a)),
-        irwin_hall(mix32(a.wrapping_add(GOLDEN))),
-        irwin_hall(mix32(a.wrapping_add(GOLDEN.wrapping_mul(2)))),
-    )
-}
-
 /// [`hashed_normals`] before scaling: the two centred byte sums
 /// (Irwin–Hall, in `[-510, 510]`, standard deviation 147.8), for integer
 /// arithmetic.
