@@ -291,11 +291,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// dropped, the cloud 5–6 m wide). So the kernel is also held to the
     /// modes' own width ([`Self::mode_width`] of the `distinct` survivors
     /// at the front), as a fraction of the overall spread.
-    ///
-    /// The jitter is hashed Irwin–Hall normals of one key a call
-    /// ([`Jitter`]): a loop the host vectorises, with no `ln`, `sqrt` or
-    /// rejection for a Cortex-M (7 x86 instructions a particle against
-    /// the polar method's 52, `docs/BENCHMARKS.md`, issue 11 round 8).
     pub(super) fn roughen<R: Rng + ?Sized>(
         &mut self,
         bounds: &Bounds,
