@@ -29,7 +29,10 @@
 //!   float code on the lanes' `f32` views.
 //! - **the refinement's bearings** ([`Arith::atan2`]): an integer CORDIC on
 //!   the `f32`s' mantissas ([`atan2_f32`], within 1 µrad), not the
-//!   soft-float `atan2`.
+//!   soft-float `atan2`; and its Gauss–Newton normal equations and
+//!   innovations from the targets and pose in the lanes' formats
+//!   (`normal`: `Arith::normal_terms`, `Arith::ref_innovation`), the
+//!   sums in `i64`, converted to `f32` once an iterate.
 //! - **the weights** (`weights`): log-weights in Q12 nats (`i32`), the
 //!   moments of the updated weights in integers (an integer `exp`, `i32`
 //!   sums with per-block shifts), the effective sample size, applying an
@@ -38,7 +41,8 @@
 //!
 //! What stays `f32`, once a block or a step: adding up the blocks' sums and
 //! the estimate from them, tempering's control (the bisection for `β`),
-//! refinement, roughening, the camera terms (docs/BENCHMARKS.md, issue 14,
+//! the rest of the refinement (its covariances, the observed information,
+//! the drift test), roughening, the camera terms (docs/BENCHMARKS.md, issue 14,
 //! says what each costs on the M0).
 //!
 //! Out-of-range input is refused, never wrapped: a position beyond
@@ -59,6 +63,7 @@ use crate::sampling;
 pub use fixed::types::I16F16;
 use rand_core::Rng;
 
+mod normal;
 mod weights;
 
 /// Positions accepted, metres (either sign).
@@ -301,6 +306,9 @@ impl Arith for Fixed {
     const LOGW_ZERO: i32 = 0;
     const CONVERGED_M: f32 = 0.05;
     const FEWER_F32_OPS: bool = true;
+    const INTEGER_NORMAL: bool = true;
+    type RefTarget = normal::FixedTarget;
+    type RefAt = normal::FixedAt;
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -326,6 +334,21 @@ impl Arith for Fixed {
     }
     fn exp_neg(x: f32) -> f32 {
         exp_neg_f32(x)
+    }
+    fn ref_target(lx: f32, ly: f32, z: f32, w: f32) -> normal::FixedTarget {
+        normal::target(lx, ly, z, w)
+    }
+    fn ref_at(p: Pose) -> normal::FixedAt {
+        normal::at(p)
+    }
+    fn normal_terms(at: &normal::FixedAt, t: &normal::FixedTarget) -> Option<[i64; 10]> {
+        normal::terms(at, t)
+    }
+    fn normal_f32(v: i64) -> f32 {
+        normal::q32_f32(v)
+    }
+    fn ref_innovation(at: &normal::FixedAt, t: &normal::FixedTarget) -> Option<f32> {
+        normal::innovation(at, t)
     }
     #[inline(always)]
     fn angle_f32(a: u32) -> f32 {
