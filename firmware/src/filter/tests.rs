@@ -1186,3 +1186,42 @@ fn the_kernel_follows_the_modes_width_not_their_distance() {
     let e = pf.cloud_estimate();
     assert_eq!(pf.mode_width(10, e.cov[0], e.cov[3]), 1.0);
 }
+
+/// The float filter's `predict` leaves each new heading's unit vector for
+/// the weighing (rotating the motion's midpoint one through a small turn,
+/// or by `sin_cos` past `ROTATE_MAX`): within a few ulps of `sin_cos` of
+/// the heading, both ways, Euler and midpoint; resampling spends them and
+/// the injection keeps them whole.
+#[test]
+fn predict_leaves_the_new_headings_unit_vectors() {
+    for integration in [Integration::Midpoint, Integration::Euler] {
+        // 0.05 rad: rotated; 0.9 rad: past the series' range.
+        for turn in [0.05f32, -0.2, 0.9] {
+            let config = FilterConfig {
+                integration,
+                ..FilterConfig::default()
+            };
+            let mut pf: ParticleFilter<300> = ParticleFilter::new(config);
+            let mut r = rng(5);
+            pf.init_global(&Bounds::square(10.0), 300, &mut r).unwrap();
+            assert!(!pf.units_fresh);
+            for _ in 0..3 {
+                let motion = Motion {
+                    distance_m: 0.3,
+                    heading_change_rad: turn,
+                };
+                pf.predict(motion, &mut r).unwrap();
+            }
+            assert!(pf.units_fresh);
+            for (t, u) in pf.thetas().iter().zip(&pf.units[..300]) {
+                let (s, c) = kernel::sin_cos(*t);
+                assert!(
+                    (u[0] - c).abs() <= 3e-7 && (u[1] - s).abs() <= 3e-7,
+                    "{integration:?} turn {turn}: {u:?} against ({c}, {s}) at {t}"
+                );
+            }
+            pf.resample(&mut r);
+            assert!(!pf.units_fresh);
+        }
+    }
+}
