@@ -383,13 +383,7 @@ impl Arith for Fixed {
         (&x[..len], &y[..len], &t[..len])
     }
 
-    fn predict(
-        xs: &mut [I16F16],
-        ys: &mut [I16F16],
-        ts: &mut [u32],
-        _: &mut [()],
-        m: MotionStep,
-    ) {
+    fn predict(xs: &mut [I16F16], ys: &mut [I16F16], ts: &mut [u32], _: &mut [()], m: MotionStep) {
         // The step in integers (motion_fits bounds every factor: see the
         // comments on the products).
         let d = pos_bits(m.d); // |d| ≤ 4 m: ≤ 2¹⁸
