@@ -79,10 +79,6 @@ pub fn mix32(mut x: u32) -> u32 {
     x ^ (x >> 16)
 }
 
-/// A bound on [`irwin_hall`]'s magnitude (its largest is `510 / 147.8`,
-/// 3.4506).
-pub const NORMAL_BOUND: f32 = 3.46;
-
 /// An approximately standard normal variate from 32 random bits: the
 /// Irwin–Hall sum of its four bytes, centred and scaled (mean 0, variance
 /// 1, bounded at ±3.45: it models noise, not tail events).

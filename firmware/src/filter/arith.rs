@@ -29,7 +29,7 @@ use super::lanes::{self, lane_sums2, max_of, BLOCK, MOMENTS};
 use super::measurement::{self, BlockBuf, Pass, WeighedBlock};
 use super::moments::block_moments;
 use crate::map::Map;
-use crate::math::{self, kernel};
+use crate::math::kernel;
 use crate::model::Pose;
 use crate::sampling;
 use core::fmt::Debug;
@@ -128,20 +128,6 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// once a Gauss–Newton iterate.
     #[doc(hidden)]
     type RefAt: Copy + Debug;
-    /// A particle's heading unit vector as [`Self::predict`] leaves it for
-    /// the next weighing pass (`Float`: `[cos θ, sin θ]`, so the weighing
-    /// needs no `sin_cos` of its own; `Fixed`: nothing, its table lookup is
-    /// cheaper than the buffer).
-    #[doc(hidden)]
-    type Unit: Copy + Debug + PartialEq;
-    /// The unit vectors' initial value (never read before [`Self::predict`]
-    /// writes it).
-    #[doc(hidden)]
-    const UNIT_ZERO: Self::Unit;
-    /// The unit vector of heading `a` as the weighing would compute it
-    /// (a particle injected between `predict` and the weighing).
-    #[doc(hidden)]
-    fn unit(a: Self::Angle) -> Self::Unit;
 
     /// Whether `v` metres is a position the lanes can hold (finite and in
     /// range). Everything from outside is checked with this first.
@@ -211,16 +197,9 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
         buf: &'a mut Self::Views,
     ) -> (&'a [f32], &'a [f32], &'a [f32]);
 
-    /// Moves every particle by the step's motion plus its hashed noise, and
-    /// writes each new heading's [`Self::Unit`] into `units`.
+    /// Moves every particle by the step's motion plus its hashed noise.
     #[doc(hidden)]
-    fn predict(
-        xs: &mut [Self::Pos],
-        ys: &mut [Self::Pos],
-        ts: &mut [Self::Angle],
-        units: &mut [Self::Unit],
-        m: MotionStep,
-    );
+    fn predict(xs: &mut [Self::Pos], ys: &mut [Self::Pos], ts: &mut [Self::Angle], m: MotionStep);
 
     /// The pass's detections and constants for [`Self::block_log_likelihoods`].
     #[allow(private_interfaces)]
@@ -254,8 +233,6 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     /// [`Self::ll_block`]), and the moments of the updated weights
     /// `exp(ws + ll)` about the block's largest `ws + ll` (with
     /// `track = Some(1 / D)`, also `Σ exp(ws + ll / D)`), about `origin`.
-    /// `units`: the lanes' heading unit vectors, when [`Self::predict`]
-    /// left them and nothing has moved a particle since.
     #[allow(
         clippy::too_many_arguments,
         clippy::type_complexity,
@@ -264,7 +241,6 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     #[doc(hidden)]
     fn weigh_block<const L: usize>(
         lanes: (&[Self::Pos], &[Self::Pos], &[Self::Angle]),
-        units: Option<&[Self::Unit]>,
         ws: &[Self::LogW],
         out: &mut [u32],
         pass: &Pass,
@@ -331,65 +307,6 @@ pub trait Arith: sealed::Sealed + Copy + Clone + Debug + Default + PartialEq + '
     );
 }
 
-/// The largest turn [`Float`]'s `predict` takes the new heading's unit
-/// vector by rotating the midpoint's ([`small_sin_cos`]), radians: a
-/// step's `(1 − half)·|dr|` (the midpoint's 0.05 at 1 rad/s and 10 Hz).
-const ROTATE_MAX: f32 = 0.125;
-
-/// `sin a`, `cos a` for `|a| ≤` [`ROTATE_MAX`] by their Taylor series to
-/// `a⁵` and `a⁴` (truncation under 10⁻¹⁰ and 5.3·10⁻⁹ there, below
-/// [`kernel::sin_cos`]'s own error).
-#[inline(always)]
-fn small_sin_cos(a: f32) -> (f32, f32) {
-    let z = a * a;
-    let s = a + a * z * (-1.0 / 6.0 + z * (1.0 / 120.0));
-    let c = 1.0 + z * (-0.5 + z * (1.0 / 24.0));
-    (s, c)
-}
-
-/// [`Float`]'s `predict` loop; `ROTATE`: the new heading's unit vector by
-/// rotating the midpoint's through `(1 − half)·dr` (every turn within
-/// [`ROTATE_MAX`]), else by `sin_cos`.
-#[inline(always)]
-fn predict_lanes<const ROTATE: bool>(
-    xs: &mut [f32],
-    ys: &mut [f32],
-    ths: &mut [f32],
-    units: &mut [[f32; 2]],
-    m: MotionStep,
-) {
-    let MotionStep {
-        d,
-        r,
-        sd,
-        sr,
-        half,
-        key,
-    } = m;
-    let rest = 1.0 - half;
-    for (i, (((x, y), th), u)) in xs
-        .iter_mut()
-        .zip(ys.iter_mut())
-        .zip(ths.iter_mut())
-        .zip(units.iter_mut())
-        .enumerate()
-    {
-        let (n1, n2) = sampling::hashed_normals(key, i as u32);
-        let dd = d + sd * n1;
-        let dr = r + sr * n2;
-        let (s, c) = kernel::sin_cos(*th + half * dr);
-        *x += dd * c;
-        *y += dd * s;
-        *th = kernel::wrap(*th + dr);
-        *u = if ROTATE {
-            let (sa, ca) = small_sin_cos(rest * dr);
-            [c * ca - s * sa, s * ca + c * sa]
-        } else {
-            Float::unit(*th)
-        };
-    }
-}
-
 /// IEEE `f32` lanes: the float filter.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Float;
@@ -428,14 +345,6 @@ impl Arith for Float {
     const INTEGER_NORMAL: bool = false;
     type RefTarget = ();
     type RefAt = ();
-    type Unit = [f32; 2];
-    const UNIT_ZERO: [f32; 2] = [1.0, 0.0];
-
-    #[inline(always)]
-    fn unit(a: f32) -> [f32; 2] {
-        let (s, c) = kernel::sin_cos(a);
-        [c, s]
-    }
 
     #[inline(always)]
     fn pos_fits(v: f32) -> bool {
@@ -497,23 +406,28 @@ impl Arith for Float {
     }
 
     #[inline(always)]
-    fn predict(
-        xs: &mut [f32],
-        ys: &mut [f32],
-        ths: &mut [f32],
-        units: &mut [[f32; 2]],
-        m: MotionStep,
-    ) {
-        // The new heading is the midpoint's turned by `(1 − half)·dr`: where
-        // every particle's turn is small enough for a short series (the
-        // normals are bounded), its unit vector is the midpoint's rotated,
-        // with no second `sin_cos` (the weighing's, which it replaces);
-        // otherwise `sin_cos` of the new heading.
-        let turn = (1.0 - m.half) * (math::abs(m.r) + math::abs(m.sr) * sampling::NORMAL_BOUND);
-        if turn <= ROTATE_MAX {
-            predict_lanes::<true>(xs, ys, ths, units, m);
-        } else {
-            predict_lanes::<false>(xs, ys, ths, units, m);
+    fn predict(xs: &mut [f32], ys: &mut [f32], ths: &mut [f32], m: MotionStep) {
+        let MotionStep {
+            d,
+            r,
+            sd,
+            sr,
+            half,
+            key,
+        } = m;
+        for (i, ((x, y), th)) in xs
+            .iter_mut()
+            .zip(ys.iter_mut())
+            .zip(ths.iter_mut())
+            .enumerate()
+        {
+            let (n1, n2) = sampling::hashed_normals(key, i as u32);
+            let dd = d + sd * n1;
+            let dr = r + sr * n2;
+            let (s, c) = kernel::sin_cos(*th + half * dr);
+            *x += dd * c;
+            *y += dd * s;
+            *th = kernel::wrap(*th + dr);
         }
     }
 
@@ -539,7 +453,6 @@ impl Arith for Float {
     #[allow(private_interfaces)]
     fn weigh_block<const L: usize>(
         lanes: (&[f32], &[f32], &[f32]),
-        units: Option<&[[f32; 2]]>,
         ws: &[f32],
         out: &mut [u32],
         pass: &Pass,
@@ -551,7 +464,7 @@ impl Arith for Float {
         track: Option<f32>,
     ) -> WeighedBlock {
         let (v, t) = (&mut scratch.a, &mut scratch.b);
-        measurement::weigh_block(lanes, units, ws, out, pass, map, buf, (v, t), origin, track)
+        measurement::weigh_block(lanes, ws, out, pass, map, buf, (v, t), origin, track)
     }
 
     #[inline(always)]

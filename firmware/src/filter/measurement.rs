@@ -70,11 +70,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
     /// `exp(logw + ll)` the full update would give, with each block's sums
     /// taken about the block's own largest log-weight and rescaled as the
     /// running largest grows (so no separate pass finds the maximum first).
-    ///
-    /// It reads the heading unit vectors `predict` left when nothing has
-    /// moved a particle since (and no later pass does: they are spent).
     pub(super) fn weigh<const L: usize>(&mut self, pass: &Pass, map: &Map<L>) -> Moments {
-        let fresh = core::mem::take(&mut self.units_fresh);
         let n = self.len;
         let single = pass.dets.len() == 1;
         let inv_d = 1.0 / pass.dets.len().max(1) as f32;
@@ -89,12 +85,11 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             let len = BLOCK.min(n - start);
             let r = start..start + len;
             let lanes = (&self.x[r.clone()], &self.y[r.clone()], &self.th[r.clone()]);
-            let units = fresh.then(|| &self.units[r.clone()]);
             let ws = &self.logw[r.clone()];
             let out = &mut self.scratch[r];
             let track = (!single).then_some(inv_d);
             let b = A::weigh_block(
-                lanes, units, ws, out, pass, &prep, map, &mut buf, &mut view, origin, track,
+                lanes, ws, out, pass, &prep, map, &mut buf, &mut view, origin, track,
             );
             if !single {
                 moments.track += b.track;
@@ -204,7 +199,6 @@ pub(super) fn ll_block<const L: usize>(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn weigh_block<const L: usize>(
     (xs, ys, ts): (&[f32], &[f32], &[f32]),
-    units: Option<&[[f32; 2]]>,
     ws: &[f32],
     out: &mut [u32],
     pass: &Pass,
@@ -215,7 +209,7 @@ pub(super) fn weigh_block<const L: usize>(
     track: Option<f32>,
 ) -> WeighedBlock {
     let len = out.len().min(BLOCK);
-    block_log_likelihoods_at(xs, ys, ts, units, pass, map, buf);
+    block_log_likelihoods(xs, ys, ts, pass, map, buf);
     let bmax = lanes::updated_log_weights((xs, ys), &buf.ll[..len], ws, out, &mut v[..len]);
     let mut sum = 0.0;
     if let Some(inv_d) = track {
@@ -389,33 +383,14 @@ impl<const L: usize> BlockBuf<L> {
 /// direction to the landmark — no `atan2` per particle and detection (see
 /// [`innovation_sq`]). Each particle sums its terms in detection order.
 ///
-/// (Its unit vectors by `sin_cos` of `ts`; [`block_log_likelihoods_at`]
-/// takes them from `predict`.)
-#[inline(always)]
-pub(super) fn block_log_likelihoods<const L: usize>(
-    xs: &[f32],
-    ys: &[f32],
-    ts: &[f32],
-    pass: &Pass,
-    map: &Map<L>,
-    buf: &mut BlockBuf<L>,
-) {
-    block_log_likelihoods_at(xs, ys, ts, None, pass, map, buf);
-}
-
-/// [`block_log_likelihoods`] with the block's heading unit vectors
-/// `[cos θ, sin θ]` given (`units`, as `predict` left them), or by
-/// `sin_cos` of `ts` (`None`).
-///
 /// Not inlined: it runs once a block, and its specialised loops (by
 /// detection grouping and floor form) would otherwise be copied into both
 /// callers.
 #[inline(never)]
-pub(super) fn block_log_likelihoods_at<const L: usize>(
+pub(super) fn block_log_likelihoods<const L: usize>(
     xs: &[f32],
     ys: &[f32],
     ts: &[f32],
-    units: Option<&[[f32; 2]]>,
     pass: &Pass,
     map: &Map<L>,
     buf: &mut BlockBuf<L>,
@@ -428,19 +403,9 @@ pub(super) fn block_log_likelihoods_at<const L: usize>(
         &mut buf.ll[..len],
         &mut buf.best[..len],
     );
-    match units {
-        Some(u) if u.len() >= len => {
-            for k in 0..len {
-                [cs[k], sn[k]] = u[k];
-                acc[k] = 0.0;
-            }
-        }
-        _ => {
-            for k in 0..len {
-                (sn[k], cs[k]) = kernel::sin_cos(ts[k]);
-                acc[k] = 0.0;
-            }
-        }
+    for k in 0..len {
+        (sn[k], cs[k]) = kernel::sin_cos(ts[k]);
+        acc[k] = 0.0;
     }
     let (inv2var, floor, fov) = (pass.inv2var, pass.floor, pass.fov);
     let kc = KnownConsts {

@@ -175,15 +175,6 @@ pub struct ParticleFilter<const N: usize, A: Arith = Float> {
     th: [A::Angle; N],
     logw: [A::LogW; N],
     scratch: [u32; N],
-    /// Each particle's heading unit vector as the last `predict` left it
-    /// ([`Arith::Unit`]: for the float filter the weighing's `sin_cos`,
-    /// computed by rotating the motion's midpoint one; nothing for the
-    /// fixed-point one), valid while `units_fresh`.
-    units: [A::Unit; N],
-    /// Whether `units` holds the current headings' unit vectors: set by
-    /// `predict`, cleared by whatever else moves particles, spent by the
-    /// weighing pass.
-    units_fresh: bool,
     /// Long- and short-term averages of the per-detection likelihood
     /// (augmented MCL); 0 until the first update.
     w_slow: f32,
@@ -236,8 +227,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             th: [A::ANGLE_ZERO; N],
             logw: [A::LOGW_ZERO; N],
             scratch: [0; N],
-            units: [A::UNIT_ZERO; N],
-            units_fresh: false,
             w_slow: 0.0,
             w_fast: 0.0,
             mass: 0.0,
@@ -338,7 +327,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.spread = f32::INFINITY;
         self.search = None;
         self.probe = None;
-        self.units_fresh = false;
     }
 
     /// Spreads `n` equally weighted particles uniformly over the bounds, with
@@ -429,14 +417,7 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         self.cached = None;
         self.predict_track(motion, sd, sr);
         let n = self.len;
-        A::predict(
-            &mut self.x[..n],
-            &mut self.y[..n],
-            &mut self.th[..n],
-            &mut self.units[..n],
-            step,
-        );
-        self.units_fresh = true;
+        A::predict(&mut self.x[..n], &mut self.y[..n], &mut self.th[..n], step);
         Ok(())
     }
 

@@ -976,7 +976,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.th[i] = A::angle(kernel::wrap(p.theta + kt * kernel::wrap(t - c.theta)));
         }
         self.cached = None;
-        self.units_fresh = false;
     }
 
     /// Moves every particle by `d` (x, y, heading).
@@ -988,7 +987,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.th[i] = A::angle(kernel::wrap(A::angle_f32(self.th[i]) + d[2]));
         }
         self.cached = None;
-        self.units_fresh = false;
     }
 
     /// Matches the detections at `at` into `targets` (landmark position,

@@ -69,7 +69,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             &mut self.scratch[..n],
         );
         self.len = len;
-        self.units_fresh = false;
         for w in &mut self.logw[..self.len] {
             *w = A::LOGW_ZERO;
         }

@@ -69,8 +69,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             self.y[i] = A::pos(sampling::uniform_in(rng, bounds.min_y, bounds.max_y));
             self.th[i] = A::angle(sampling::uniform_in(rng, -PI, PI));
             self.logw[i] = A::LOGW_ZERO;
-            // Keeps `predict`'s unit vectors whole for the weighing.
-            self.units[i] = A::unit(self.th[i]);
         }
         if count > 0 {
             self.cached = None;
@@ -305,7 +303,6 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             return;
         }
         self.cached = None;
-        self.units_fresh = false;
         let nf = n as f32;
         let (x0, y0) = (A::pos_f32(self.x[0]), A::pos_f32(self.y[0]));
         let (mut sx, mut sy, mut sxx, mut syy, mut sc, mut ss) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);

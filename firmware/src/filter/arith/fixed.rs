@@ -309,10 +309,6 @@ impl Arith for Fixed {
     const INTEGER_NORMAL: bool = true;
     type RefTarget = normal::FixedTarget;
     type RefAt = normal::FixedAt;
-    type Unit = ();
-    const UNIT_ZERO: () = ();
-
-    fn unit(_: u32) {}
 
     fn pos_fits(v: f32) -> bool {
         v.is_finite() && math::abs(v) <= RANGE_M
@@ -383,7 +379,7 @@ impl Arith for Fixed {
         (&x[..len], &y[..len], &t[..len])
     }
 
-    fn predict(xs: &mut [I16F16], ys: &mut [I16F16], ts: &mut [u32], _: &mut [()], m: MotionStep) {
+    fn predict(xs: &mut [I16F16], ys: &mut [I16F16], ts: &mut [u32], m: MotionStep) {
         // The step in integers (motion_fits bounds every factor: see the
         // comments on the products).
         let d = pos_bits(m.d); // |d| ≤ 4 m: ≤ 2¹⁸
@@ -476,7 +472,6 @@ impl Arith for Fixed {
     #[allow(private_interfaces)]
     fn weigh_block<const L: usize>(
         lanes: (&[I16F16], &[I16F16], &[u32]),
-        _: Option<&[()]>,
         ws: &[i32],
         out: &mut [u32],
         pass: &Pass,
