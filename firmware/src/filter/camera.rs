@@ -37,7 +37,7 @@
 //! of its view), and uses only `crate::math` and comparisons, so x86 and
 //! the Cortex-M4F compute the same bits.
 
-use super::lanes::BLOCK;
+use super::lanes::{trim4, BLOCK};
 use super::prune::{Spread, MARGIN_RAD};
 use super::Estimate;
 use crate::geometry::wrap;
@@ -168,13 +168,8 @@ impl CameraPass {
         acc: &mut [f32],
     ) {
         let len = xs.len().min(BLOCK).min(acc.len());
-        let (xs, ys, cs, sn, acc) = (
-            &xs[..len],
-            &ys[..len],
-            &cs[..len],
-            &sn[..len],
-            &mut acc[..len],
-        );
+        let [xs, ys, cs, sn] = trim4(len, [xs, ys, cs, sn]);
+        let acc = &mut acc[..len];
         let (mut sure, mut maybe) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
         for class in Class::ALL {
             if !self.counts_on {

@@ -35,6 +35,14 @@ pub(super) const LANES: usize = 4;
 /// Moments the estimate accumulates.
 pub(super) const MOMENTS: usize = 13;
 
+/// A block's positions and heading unit vectors `[x, y, cos θ, sin θ]`,
+/// each cut to `len`: one length the compiler can see, so the sweeps'
+/// loops over them carry no bounds checks (and vectorise).
+#[inline(always)]
+pub(super) fn trim4(len: usize, [xs, ys, cs, sn]: [&[f32]; 4]) -> [&[f32]; 4] {
+    [&xs[..len], &ys[..len], &cs[..len], &sn[..len]]
+}
+
 /// The largest of `v` (`-inf` for none; NaNs are skipped), in [`LANES`]
 /// running maxima so the loop vectorises.
 pub(super) fn max_of(v: &[f32]) -> f32 {

@@ -12,7 +12,7 @@
 
 use super::camera::{CameraPass, ViewSplit};
 use super::config::FilterConfig;
-use super::lanes::{self, lane_sum, sweep_len, BLOCK, LANES, MOMENTS};
+use super::lanes::{self, lane_sum, sweep_len, trim4, BLOCK, LANES, MOMENTS};
 use super::moments::{block_moments, Moments};
 use super::prune::{BlockBound, CloudCands, Levels, Spread};
 use super::{Arith, ParticleFilter, UpdateReport};
@@ -463,7 +463,7 @@ pub(super) fn block_log_likelihoods<const L: usize>(
             if pass.behind_floors.is_none() {
                 // The plain form (a very wide bearing σ): one at a time
                 // (no pairs: they take the scaled form).
-                known_sweep::<false, 1>(xs, ys, cs, sn, acc, [a], &kc);
+                known_sweep::<false, 1, 0>(xs, ys, cs, sn, acc, [a], [(a.lx, a.ly)], &kc);
             } else if let (Some(b), Some(c), Some(d)) =
                 (as_known(i), as_known(i + 1), as_known(i + 2))
             {
@@ -690,13 +690,8 @@ fn class_sweep<
     k: &ClassConsts,
 ) {
     let len = acc.len();
-    let (xs, ys, cs, sn, best) = (
-        &xs[..len],
-        &ys[..len],
-        &cs[..len],
-        &sn[..len],
-        &mut best[..len],
-    );
+    let [xs, ys, cs, sn] = trim4(len, [xs, ys, cs, sn]);
+    let best = &mut best[..len];
     let lm = KnownDet {
         lx: t.lx,
         ly: t.ly,
@@ -758,7 +753,7 @@ fn class_pair_sweep(
     k: &ClassConsts,
 ) {
     let len = acc.len();
-    let (xs, ys, cs, sn) = (&xs[..len], &ys[..len], &cs[..len], &sn[..len]);
+    let [xs, ys, cs, sn] = trim4(len, [xs, ys, cs, sn]);
     let (cz, sz, nf) = (k.scaled.cz, k.scaled.sz, k.kc.neg_floor);
     for i in 0..len {
         let ux = cs[i] * cz - sn[i] * sz;
@@ -829,29 +824,43 @@ pub(super) struct KnownConsts {
 
 /// Subtracts each particle's penalties for the `G` detections `d`, in
 /// order, from `acc` (one sweep over the block for up to four detections).
+///
+/// The slots whose bit is set in `P` (scaled form only: `F`) are own-class
+/// pairs, `d2` the slot's other landmark: the penalty `min(q₂, q₁)` of the
+/// two from one rotation of the measured direction. The class sweeps' pair
+/// term is `0 − q` of the larger of `−q₁`, `−q₂`, floored (where no floor
+/// binds, `q ≤ −floor`), so subtracting this minimum is the same bits, each
+/// particle's terms still in detection order. `P = 0` is the plain known
+/// sweep (`d2` unread).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn known_sweep<const F: bool, const G: usize>(
+pub(super) fn known_sweep<const F: bool, const G: usize, const P: u32>(
     xs: &[f32],
     ys: &[f32],
     cs: &[f32],
     sn: &[f32],
     acc: &mut [f32],
     d: [KnownDet; G],
+    d2: [(f32, f32); G],
     kc: &KnownConsts,
 ) {
+    debug_assert!(F || P == 0, "pairs take the scaled form");
     let len = sweep_len(acc.len());
-    let (xs, ys, cs, sn, acc) = (
-        &xs[..len],
-        &ys[..len],
-        &cs[..len],
-        &sn[..len],
-        &mut acc[..len],
-    );
+    let [xs, ys, cs, sn] = trim4(len, [xs, ys, cs, sn]);
+    let acc = &mut acc[..len];
+    let nf = kc.neg_floor;
     for k in 0..len {
+        let (c, s, x, y) = (cs[k], sn[k], xs[k], ys[k]);
         let mut a = acc[k];
-        for det in d {
-            a -= known_penalty::<F>(cs[k], sn[k], xs[k], ys[k], det, kc);
+        for (j, (det, (lx2, ly2))) in d.into_iter().zip(d2).enumerate() {
+            a -= if F && (P >> j) & 1 == 1 {
+                let ux = c * det.cz - s * det.sz;
+                let uy = s * det.cz + c * det.sz;
+                let q1 = scaled_penalty_to(ux, uy, det.lx - x, det.ly - y, nf);
+                kernel::min(scaled_penalty_to(ux, uy, lx2 - x, ly2 - y, nf), q1)
+            } else {
+                known_penalty::<F>(c, s, x, y, det, kc)
+            };
         }
         acc[k] = a;
     }
@@ -863,7 +872,7 @@ type SlotLanes<'a> = (&'a [f32], &'a [f32], &'a [f32], &'a [f32], &'a mut [f32])
 
 /// The scaled-form known sweep of `G` detections `d`, each with the other
 /// landmark of its own-class pair where it has one ([`CloudCands::pair`]):
-/// [`known_sweep`] when none is a pair, else [`paired_sweep`] with the slots' pattern as a constant
+/// [`known_sweep`] with the slots' pattern as a constant
 /// (one instantiation a pattern, on the targets that take pairs).
 #[inline(always)]
 fn slots_sweep<const G: usize>(
@@ -878,11 +887,11 @@ fn slots_sweep<const G: usize>(
             pattern |= 1 << j;
         }
     }
+    let mut d2 = d.map(|det| (det.lx, det.ly));
     if !lanes::PAIRED_SLOTS || pattern == 0 {
-        known_sweep::<true, G>(xs, ys, cs, sn, acc, d, kc);
+        known_sweep::<true, G, 0>(xs, ys, cs, sn, acc, d, d2, kc);
         return;
     }
-    let mut d2 = d.map(|det| (det.lx, det.ly));
     for (o, p) in d2.iter_mut().zip(pairs) {
         if let Some(p) = p {
             *o = p;
@@ -891,8 +900,8 @@ fn slots_sweep<const G: usize>(
     macro_rules! by_pattern {
         ($($p:literal)*) => {
             match pattern {
-                $($p => paired_sweep::<G, $p>(xs, ys, cs, sn, acc, d, d2, kc),)*
-                _ => paired_sweep::<G, 15>(xs, ys, cs, sn, acc, d, d2, kc),
+                $($p => known_sweep::<true, G, $p>(xs, ys, cs, sn, acc, d, d2, kc),)*
+                _ => known_sweep::<true, G, 15>(xs, ys, cs, sn, acc, d, d2, kc),
             }
         };
     }
@@ -900,50 +909,6 @@ fn slots_sweep<const G: usize>(
         1 => by_pattern!(1),
         2 => by_pattern!(1 2 3),
         _ => by_pattern!(1 2 3 4 5 6 7 8 9 10 11 12 13 14),
-    }
-}
-
-/// [`known_sweep`]'s scaled form where the slots whose bit is set in `P`
-/// are own-class pairs: the penalty `min(q₂, q₁)` of the slot's two
-/// landmarks from one rotation of the measured direction. The class
-/// sweeps' pair term is `0 − q` of the larger of `−q₁`, `−q₂`, floored
-/// (where no floor binds, `q ≤ −floor`), so adding it is subtracting this
-/// minimum: the same bits, each particle's terms still in detection order.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn paired_sweep<const G: usize, const P: u32>(
-    xs: &[f32],
-    ys: &[f32],
-    cs: &[f32],
-    sn: &[f32],
-    acc: &mut [f32],
-    d: [KnownDet; G],
-    d2: [(f32, f32); G],
-    kc: &KnownConsts,
-) {
-    let len = sweep_len(acc.len());
-    let (xs, ys, cs, sn, acc) = (
-        &xs[..len],
-        &ys[..len],
-        &cs[..len],
-        &sn[..len],
-        &mut acc[..len],
-    );
-    let nf = kc.neg_floor;
-    for k in 0..len {
-        let (c, s, x, y) = (cs[k], sn[k], xs[k], ys[k]);
-        let mut a = acc[k];
-        for (j, (det, (lx2, ly2))) in d.into_iter().zip(d2).enumerate() {
-            let ux = c * det.cz - s * det.sz;
-            let uy = s * det.cz + c * det.sz;
-            let q1 = scaled_penalty_to(ux, uy, det.lx - x, det.ly - y, nf);
-            a -= if (P >> j) & 1 == 1 {
-                kernel::min(scaled_penalty_to(ux, uy, lx2 - x, ly2 - y, nf), q1)
-            } else {
-                q1
-            };
-        }
-        acc[k] = a;
     }
 }
 

@@ -840,7 +840,7 @@ const fn atan_table() -> [u32; FINE_STEPS] {
 /// `|dx|, |dy| < 2²⁹`). `(0, 0)` gives 0.
 #[inline(always)]
 pub fn atan2_turns(dy: i32, dx: i32) -> u32 {
-    cordic::<CORDIC_STEPS>(dy, dx)
+    vectoring::<CORDIC_STEPS>(dy, dx).0
 }
 
 /// `atan2(y, x)` in radians (in `[-π, π)`) by a `FINE_STEPS`-step CORDIC
@@ -900,12 +900,16 @@ fn atan2_fine_turns(y: f32, x: f32) -> u32 {
     };
     let ix = align(mx, ex, x.is_sign_negative());
     let iy = align(my, ey, y.is_sign_negative());
-    cordic::<FINE_STEPS>(iy, ix)
+    vectoring::<FINE_STEPS>(iy, ix).0
 }
 
-/// [`atan2_turns`] with `STEPS` rotations (at most [`FINE_STEPS`]).
+/// CORDIC vectoring of `(dx, dy)` with `STEPS` rotations (at most
+/// [`FINE_STEPS`]; `|dx|, |dy| < 2²⁹`, the gain's growth then fits): the
+/// direction as a binary angle, and the rotated `x`, `GAIN_Q31 / 2³¹` times
+/// `|(dx, dy)|` at 22 steps (the refinement's normal equations read it;
+/// the bearings drop it, and with it inlined the compiler drops its sums).
 #[inline(always)]
-fn cordic<const STEPS: usize>(dy: i32, dx: i32) -> u32 {
+fn vectoring<const STEPS: usize>(dy: i32, dx: i32) -> (u32, i32) {
     let (mut x, mut y, mut a) = if dx >= 0 {
         (dx, dy, 0u32)
     } else if dy >= 0 {
@@ -927,7 +931,7 @@ fn cordic<const STEPS: usize>(dy: i32, dx: i32) -> u32 {
         }
         k += 1;
     }
-    a
+    (a, x)
 }
 
 #[cfg(test)]

@@ -39,7 +39,7 @@
 //! information of at least ~1 m⁻² for a track of σ under the
 //! refinement's half metre).
 
-use super::{top_bit, Fixed, ATAN_TURNS, FINE_STEPS, QUARTER};
+use super::{top_bit, vectoring, Fixed, FINE_STEPS};
 use crate::filter::Arith;
 use crate::model::Pose;
 
@@ -255,34 +255,6 @@ fn recip(m: u32) -> u64 {
     y
 }
 
-/// CORDIC vectoring of `(dx, dy)` (`|dx|, |dy| < 2²⁸`): the direction as a
-/// binary angle and the rotated `x`, `GAIN_Q31 / 2³¹` times `|(dx, dy)|`.
-#[inline(always)]
-fn vectoring(dy: i32, dx: i32) -> (u32, i32) {
-    let (mut x, mut y, mut a) = if dx >= 0 {
-        (dx, dy, 0u32)
-    } else if dy >= 0 {
-        (dy, -dx, QUARTER)
-    } else {
-        (-dy, dx, QUARTER.wrapping_neg())
-    };
-    let mut k = 0;
-    while k < FINE_STEPS {
-        let (xs, ys) = (x >> k, y >> k);
-        if y >= 0 {
-            x += ys;
-            y -= xs;
-            a = a.wrapping_add(ATAN_TURNS[k]);
-        } else {
-            x -= ys;
-            y += xs;
-            a = a.wrapping_sub(ATAN_TURNS[k]);
-        }
-        k += 1;
-    }
-    (a, x)
-}
-
 /// The offset from `p` to `t`'s landmark normalised (its larger side in
 /// [2²⁶, 2²⁷): `(sh, nx, ny)`, `n = d · 2^sh`) and its CORDIC vectoring
 /// (the direction `b` and the gain times `|n|`); none if either is out of
@@ -305,7 +277,7 @@ fn direction(p: &FixedAt, t: &FixedTarget, near: u32) -> Option<(i32, i32, i32, 
     } else {
         (dx >> -sh, dy >> -sh)
     };
-    let (b, xr) = vectoring(ny, nx);
+    let (b, xr) = vectoring::<FINE_STEPS>(ny, nx);
     Some((sh, nx, ny, b, xr))
 }
 
