@@ -1186,3 +1186,91 @@ fn the_kernel_follows_the_modes_width_not_their_distance() {
     let e = pf.cloud_estimate();
     assert_eq!(pf.mode_width(10, e.cov[0], e.cov[3]), 1.0);
 }
+
+/// Roughening's jitter, particle by particle, over a cloud inside the map
+/// (no clamping): per axis the kernel's width for the cloud's spread
+/// (mean 0, variance 1 once divided by it), uncorrelated between the three
+/// axes, between neighbouring particles and between one call and the
+/// next. A generator that reused a variate across axes or particles, or a
+/// key across calls, fails one of the correlations (each `±0.016` at one
+/// σ over 4 096 particles; the bounds are four of them).
+#[test]
+fn roughening_draws_independent_normals_of_the_kernels_width() {
+    const N: usize = 4096;
+    let bounds = Bounds::square(50.0);
+    let mut pf: ParticleFilter<N> = ParticleFilter::new(FilterConfig::default());
+    pf.init_around(Pose::new(3.0, -2.0, 1.0), [1.0, 2.0, 0.3], N, &mut rng(21))
+        .unwrap();
+    let mut g = rng(22);
+    let mut jitter = |pf: &mut ParticleFilter<N>| -> [std::vec::Vec<f64>; 3] {
+        let (x0, y0, t0) = (pf.x.to_vec(), pf.y.to_vec(), pf.th.to_vec());
+        let nf = N as f64;
+        let mean = |v: &[f32]| v.iter().map(|&a| f64::from(a)).sum::<f64>() / nf;
+        let sd = |v: &[f32]| {
+            let m = mean(v);
+            (v.iter().map(|&a| (f64::from(a) - m).powi(2)).sum::<f64>() / nf).sqrt()
+        };
+        let (c, s) = (
+            t0.iter().map(|&a| f64::from(a).cos()).sum::<f64>() / nf,
+            t0.iter().map(|&a| f64::from(a).sin()).sum::<f64>() / nf,
+        );
+        let sth = (-2.0 * (c * c + s * s).sqrt().ln()).sqrt();
+        let h = 0.968_627 * (-nf.ln() / 7.0).exp();
+        let (hx, hy, hth) = (h * sd(&x0), h * sd(&y0), h * sth);
+        pf.roughen(&bounds, 1, None, &mut g);
+        let d = |new: &[f32], old: &[f32], w: f64, turn: bool| {
+            new.iter()
+                .zip(old)
+                .map(|(&a, &b)| {
+                    let d = f64::from(a) - f64::from(b);
+                    let d = if turn {
+                        d - TAU as f64 * (d / TAU as f64).round()
+                    } else {
+                        d
+                    };
+                    d / w
+                })
+                .collect::<std::vec::Vec<f64>>()
+        };
+        [
+            d(&pf.x, &x0, hx, false),
+            d(&pf.y, &y0, hy, false),
+            d(&pf.th, &t0, hth, true),
+        ]
+    };
+    let corr = |a: &[f64], b: &[f64]| {
+        let n = a.len() as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let cov = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - ma) * (y - mb))
+            .sum::<f64>();
+        let va = a.iter().map(|x| (x - ma).powi(2)).sum::<f64>();
+        let vb = b.iter().map(|y| (y - mb).powi(2)).sum::<f64>();
+        cov / (va * vb).sqrt()
+    };
+    let first = jitter(&mut pf);
+    for (axis, d) in first.iter().enumerate() {
+        let n = d.len() as f64;
+        let m = d.iter().sum::<f64>() / n;
+        let v = d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+        assert!(m.abs() < 0.06, "axis {axis}: mean {m}");
+        // The variance's σ over 4 096 normals is 0.022.
+        assert!((v - 1.0).abs() < 0.08, "axis {axis}: variance {v}");
+        let lag = corr(&d[1..], &d[..d.len() - 1]);
+        assert!(lag.abs() < 0.064, "axis {axis}: lag-1 correlation {lag}");
+    }
+    for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+        let r = corr(&first[a], &first[b]);
+        assert!(r.abs() < 0.064, "axes {a} and {b}: correlation {r}");
+    }
+    let second = jitter(&mut pf);
+    for axis in 0..3 {
+        let r = corr(&first[axis], &second[axis]);
+        assert!(
+            r.abs() < 0.064,
+            "axis {axis}: correlation between calls {r}"
+        );
+    }
+}
