@@ -103,55 +103,6 @@ pub fn hashed_normals(key: u32, i: u32) -> (f32, f32) {
     )
 }
 
-/// A bound on the magnitude [`hashed_normals3`] returns: its radius
-/// `√(−2 ln u)` is largest at the smallest uniform, `u = 2⁻²⁵`
-/// (`√(50 ln 2) = 5.887`), times a cosine or sine of at most one.
-pub const HASHED_NORMAL_MAX: f32 = 5.9;
-
-/// Three standard normal variates for item `i` of a batch keyed by `key`,
-/// by Box–Muller: the hashes of `(key, 3i)`, `(key, 3i + 1)` and
-/// `(key, 3i + 2)` (all distinct inputs for `i < 2³²/3`, the step being
-/// odd, so no two items share a hash) give 96 bits, four uniforms of 24
-/// bits: two radii `√(−2 ln u)`, `u` in `(0, 1)`, and two angles, whose
-/// cosine and sine make the first pair's two normals and the second's one.
-///
-/// Unlike [`irwin_hall`]'s sums, bounded at 3.45 σ, the tails reach
-/// [`HASHED_NORMAL_MAX`] (5.89 σ): roughening re-seeds a kidnapped cloud
-/// from its rare far particles (issue 11, round 8: with the Irwin–Hall
-/// kernel the slowest kidnap recovery went 11 → 77 steps). Every step is
-/// an IEEE operation with no branch ([`kernel::ln_unit`],
-/// [`kernel::sqrt_pos`], [`kernel::sin_cos`]): the loop over items
-/// vectorises on the host, and every target computes the same bits.
-///
-/// [`kernel::ln_unit`]: crate::math::kernel::ln_unit
-/// [`kernel::sqrt_pos`]: crate::math::kernel::sqrt_pos
-/// [`kernel::sin_cos`]: crate::math::kernel::sin_cos
-#[inline(always)]
-pub fn hashed_normals3(key: u32, i: u32) -> (f32, f32, f32) {
-    use crate::math::kernel;
-    const GOLDEN: u32 = 0x9e37_79b9;
-    const ULP: f32 = 1.0 / 16_777_216.0;
-    // 2π / 2²⁴.
-    const TURN: f32 = 3.745_070_3e-7;
-    let a = key.wrapping_add(i.wrapping_mul(3).wrapping_mul(GOLDEN));
-    let (h1, h2, h3) = (
-        mix32(a),
-        mix32(a.wrapping_add(GOLDEN)),
-        mix32(a.wrapping_add(GOLDEN.wrapping_mul(2))),
-    );
-    let low = (h1 & 0xff) | ((h2 & 0xff) << 8) | ((h3 & 0xff) << 16);
-    // `(k + ½) 2⁻²⁴` for a 24-bit `k`: exact, in (0, 1), never 0 or 1.
-    // (Through `i32`, exact below 2²⁴: a signed conversion vectorises.)
-    let unit = |k: u32| (k as i32 as f32 + 0.5) * ULP;
-    let radius = |k: u32| kernel::sqrt_pos(-2.0 * kernel::ln_unit(unit(k)));
-    // `k · 2π / 2²⁴ − π`, in [−π, π).
-    let angle = |k: u32| k as i32 as f32 * TURN - core::f32::consts::PI;
-    let (r1, r2) = (radius(h1 >> 8), radius(h3 >> 8));
-    let (s1, c1) = kernel::sin_cos(angle(h2 >> 8));
-    let (_, c2) = kernel::sin_cos(angle(low));
-    (r1 * c1, r1 * s1, r2 * c2)
-}
-
 /// [`hashed_normals`] before scaling: the two centred byte sums
 /// (Irwin–Hall, in `[-510, 510]`, standard deviation 147.8), for integer
 /// arithmetic.
@@ -182,79 +133,6 @@ pub fn index<R: Rng + ?Sized>(rng: &mut R, n: usize) -> usize {
 mod tests {
     use super::*;
     use rand_core::SeedableRng;
-
-    #[test]
-    fn hashed_normals3_are_unit_normals_with_tails_past_four_sigma() {
-        // 2²¹ items, three variates each: a normal's rate beyond 3 σ is
-        // 2.70·10⁻³ and beyond 4 σ 6.33·10⁻⁵ (≈ 17 000 and ≈ 400 here, σ
-        // of the counts 130 and 20); Irwin–Hall's kernel, bounded at
-        // 3.45 σ, has none beyond 4.
-        let items = 1u32 << 21;
-        let n = f64::from(items);
-        let (mut s1, mut s2) = ([0.0f64; 3], [0.0f64; 3]);
-        let (mut past3, mut past4, mut top) = (0u32, 0u32, 0.0f32);
-        for i in 0..items {
-            let (a, b, c) = hashed_normals3(0x1234_5678, i);
-            for (k, z) in [a, b, c].into_iter().enumerate() {
-                assert!(z.is_finite());
-                let x = f64::from(z);
-                s1[k] += x;
-                s2[k] += x * x;
-                past3 += u32::from(z.abs() > 3.0);
-                past4 += u32::from(z.abs() > 4.0);
-                top = top.max(z.abs());
-            }
-        }
-        for k in 0..3 {
-            let (m, v) = (s1[k] / n, s2[k] / n - (s1[k] / n).powi(2));
-            // σ of the mean 7·10⁻⁴, of the variance 10⁻³.
-            assert!(m.abs() < 4e-3, "variate {k}: mean {m}");
-            assert!((v - 1.0).abs() < 6e-3, "variate {k}: variance {v}");
-        }
-        let draws = 3.0 * n;
-        let e3 = draws * 2.699_8e-3;
-        let e4 = draws * 6.334e-5;
-        assert!(
-            (f64::from(past3) - e3).abs() < 5.0 * e3.sqrt(),
-            "{past3} past 3 σ, expected {e3}"
-        );
-        assert!(
-            (f64::from(past4) - e4).abs() < 5.0 * e4.sqrt(),
-            "{past4} past 4 σ, expected {e4}"
-        );
-        assert!(top <= HASHED_NORMAL_MAX && top > 4.5, "largest {top}");
-    }
-
-    #[test]
-    fn hashed_normals3_are_independent_within_an_item_and_across_items() {
-        let items = 1u32 << 18;
-        let n = f64::from(items);
-        let v: std::vec::Vec<[f64; 3]> = (0..items)
-            .map(|i| {
-                let (a, b, c) = hashed_normals3(99, i);
-                [f64::from(a), f64::from(b), f64::from(c)]
-            })
-            .collect();
-        // σ of a correlation over 2¹⁸ pairs: 0.002; of the squares' too
-        // (a shared radius would correlate them).
-        for (j, k) in [(0, 1), (0, 2), (1, 2)] {
-            let r = v.iter().map(|z| z[j] * z[k]).sum::<f64>() / n;
-            let r2 = v
-                .iter()
-                .map(|z| (z[j] * z[j] - 1.0) * (z[k] * z[k] - 1.0))
-                .sum::<f64>()
-                / (2.0 * n);
-            assert!(r.abs() < 0.01, "variates {j}, {k}: correlation {r}");
-            assert!(
-                r2.abs() < 0.012,
-                "variates {j}, {k}: squares' correlation {r2}"
-            );
-        }
-        for k in 0..3 {
-            let lag = v.windows(2).map(|w| w[0][k] * w[1][k]).sum::<f64>() / n;
-            assert!(lag.abs() < 0.01, "variate {k}: lag-1 correlation {lag}");
-        }
-    }
 
     #[test]
     fn normal_has_unit_moments() {

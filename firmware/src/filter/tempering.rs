@@ -6,12 +6,11 @@
 //! and injects random poses when the short falls behind; a collapse of
 //! every weight starts over globally.
 
-use super::lanes::LANES;
 use super::moments::Moments;
 use super::{Arith, ParticleFilter};
 use crate::geometry::wrap;
 use crate::map::Bounds;
-use crate::math::{self, kernel, PI};
+use crate::math::{self, PI};
 use crate::sampling;
 use rand_core::Rng;
 
@@ -305,7 +304,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         }
         self.cached = None;
         let nf = n as f32;
-        let [sx, sy, sxx, syy, sc, ss] = self.spread_sums();
+        let (x0, y0) = (A::pos_f32(self.x[0]), A::pos_f32(self.y[0]));
+        let (mut sx, mut sy, mut sxx, mut syy, mut sc, mut ss) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for i in 0..n {
+            let (dx, dy) = (A::pos_f32(self.x[i]) - x0, A::pos_f32(self.y[i]) - y0);
+            sx += dx;
+            sy += dy;
+            sxx += dx * dx;
+            syy += dy * dy;
+            sc += math::cos(A::angle_f32(self.th[i]));
+            ss += math::sin(A::angle_f32(self.th[i]));
+        }
         let var = |s: f32, s2: f32| (s2 / nf - (s / nf) * (s / nf)).max(0.0);
         // Circular standard deviation from the mean resultant length.
         let r = (math::sqrt(sc * sc + ss * ss) / nf).clamp(1e-6, 1.0);
@@ -315,93 +324,17 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
         let h = self.config.roughening * 0.968_627 * math::exp(-math::ln(nf) / 7.0)
             / math::sqrt(f32::from(stage.max(1)))
             * distinct.map_or(1.0, |m| self.mode_width(m, vx, vy));
+        let (hx, hy, hth) = (h * math::sqrt(vx), h * math::sqrt(vy), h * sth);
         let (gx, gy) = (0.1 * bounds.width(), 0.1 * bounds.height());
-        let kernel = Jitter {
-            key: rng.next_u32(),
-            h: [h * math::sqrt(vx), h * math::sqrt(vy), h * sth],
-            x: (bounds.min_x - gx, bounds.max_x + gx),
-            y: (bounds.min_y - gy, bounds.max_y + gy),
-        };
-        let (xs, ys, ths) = (&mut self.x[..n], &mut self.y[..n], &mut self.th[..n]);
-        // A heading in [−π, π] plus at most 5.9 σ stays inside (−3π, 3π),
-        // where the branch-free wrap is the exact one; a wider heading
-        // kernel (a handful of particles spread all round) takes the other.
-        if kernel.h[2] * sampling::HASHED_NORMAL_MAX < 2.0 * PI {
-            kernel.apply::<A>(xs, ys, ths, kernel::wrap);
-        } else {
-            kernel.apply::<A>(xs, ys, ths, wrap);
-        }
-    }
-
-    /// `Σ dx, Σ dy, Σ dx², Σ dy², Σ cos θ, Σ sin θ` over the particles
-    /// (`dx`, `dy` from the first particle's position, so the variances do
-    /// not cancel at map coordinates), particle `i` in lane `i mod LANES`
-    /// and the lanes added in order: every target the same bits, and a
-    /// loop the host vectorises.
-    fn spread_sums(&self) -> [f32; 6] {
-        let n = self.len;
-        let (x0, y0) = (A::pos_f32(self.x[0]), A::pos_f32(self.y[0]));
-        let mut acc = [[0.0f32; LANES]; 6];
-        let add = |acc: &mut [[f32; LANES]; 6], l: usize, x: A::Pos, y: A::Pos, th: A::Angle| {
-            let (dx, dy) = (A::pos_f32(x) - x0, A::pos_f32(y) - y0);
-            let (s, c) = kernel::sin_cos(A::angle_f32(th));
-            acc[0][l] += dx;
-            acc[1][l] += dy;
-            acc[2][l] += dx * dx;
-            acc[3][l] += dy * dy;
-            acc[4][l] += c;
-            acc[5][l] += s;
-        };
-        let (xc, yc, tc) = (
-            self.x[..n].chunks_exact(LANES),
-            self.y[..n].chunks_exact(LANES),
-            self.th[..n].chunks_exact(LANES),
-        );
-        let rest = (xc.remainder(), yc.remainder(), tc.remainder());
-        for ((x, y), th) in xc.zip(yc).zip(tc) {
-            for l in 0..LANES {
-                add(&mut acc, l, x[l], y[l], th[l]);
-            }
-        }
-        for (l, ((&x, &y), &th)) in rest.0.iter().zip(rest.1).zip(rest.2).enumerate() {
-            add(&mut acc, l, x, y, th);
-        }
-        acc.map(|a| ((a[0] + a[1]) + a[2]) + a[3])
-    }
-}
-
-/// Roughening's kernel for one call: hashed normals of the call's key
-/// ([`sampling::hashed_normals3`]: three Box–Muller normals a particle,
-/// no serial dependency, no libm call and no rejection: the loop
-/// vectorises on the host), their widths per axis, and the map grown by a
-/// tenth.
-struct Jitter {
-    key: u32,
-    h: [f32; 3],
-    x: (f32, f32),
-    y: (f32, f32),
-}
-
-impl Jitter {
-    #[inline(always)]
-    fn apply<A: Arith>(
-        &self,
-        xs: &mut [A::Pos],
-        ys: &mut [A::Pos],
-        ths: &mut [A::Angle],
-        wrap: impl Fn(f32) -> f32,
-    ) {
-        let [hx, hy, hth] = self.h;
-        for (i, ((x, y), th)) in xs
-            .iter_mut()
-            .zip(ys.iter_mut())
-            .zip(ths.iter_mut())
-            .enumerate()
-        {
-            let (n1, n2, n3) = sampling::hashed_normals3(self.key, i as u32);
-            *x = A::pos((A::pos_f32(*x) + hx * n1).clamp(self.x.0, self.x.1));
-            *y = A::pos((A::pos_f32(*y) + hy * n2).clamp(self.y.0, self.y.1));
-            *th = A::angle(wrap(A::angle_f32(*th) + hth * n3));
+        let (lo_x, hi_x) = (bounds.min_x - gx, bounds.max_x + gx);
+        let (lo_y, hi_y) = (bounds.min_y - gy, bounds.max_y + gy);
+        for i in 0..n {
+            let (x, y) = (A::pos_f32(self.x[i]), A::pos_f32(self.y[i]));
+            self.x[i] = A::pos((x + sampling::gaussian(rng, hx)).clamp(lo_x, hi_x));
+            self.y[i] = A::pos((y + sampling::gaussian(rng, hy)).clamp(lo_y, hi_y));
+            self.th[i] = A::angle(wrap(
+                A::angle_f32(self.th[i]) + sampling::gaussian(rng, hth),
+            ));
         }
     }
 }

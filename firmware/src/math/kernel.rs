@@ -105,47 +105,6 @@ pub fn wrap(a: f32) -> f32 {
     a - core::f32::consts::TAU * round(a * (1.0 / core::f32::consts::TAU))
 }
 
-/// `ln x` for a positive normal `x` (roughening's uniforms in `(0, 1)`),
-/// by musl's `logf` reduction and polynomial with no branch: the
-/// mantissa's bits brought into `[√½, √2)` by an integer offset, then
-/// `ln(1 + f)` from `s = f / (2 + f)`. About one ulp; not for `0`,
-/// subnormals, infinities or NaN.
-#[inline(always)]
-pub fn ln_unit(x: f32) -> f32 {
-    // musl's constants, by their bits.
-    const LG1: f32 = f32::from_bits(0x3f2a_aaaa);
-    const LG2: f32 = f32::from_bits(0x3ecc_ce13);
-    const LG3: f32 = f32::from_bits(0x3e91_e9ee);
-    const LG4: f32 = f32::from_bits(0x3e78_9e26);
-    const LN2_HI: f32 = f32::from_bits(0x3f31_7180);
-    const LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
-    let ix = x.to_bits().wrapping_add(0x3f80_0000 - 0x3f35_04f3);
-    let k = (ix >> 23) as i32 - 127;
-    let f = f32::from_bits((ix & 0x007f_ffff) + 0x3f35_04f3) - 1.0;
-    let s = f / (2.0 + f);
-    let z = s * s;
-    let w = z * z;
-    let r = z * (LG1 + w * LG3) + w * (LG2 + w * LG4);
-    let hfsq = 0.5 * f * f;
-    let dk = k as f32;
-    s * (hfsq + r) + dk * LN2_LO - hfsq + f + dk * LN2_HI
-}
-
-/// `√x` for a positive normal `x` up to `2¹²⁶`: the reciprocal square
-/// root's bit estimate and three Newton steps, then `x · (1/√x)`. Within a
-/// few ulps (not correctly rounded, unlike [`crate::math::sqrt`]), but
-/// multiplications and additions only, so it vectorises where `sqrtf` is a
-/// call, and every target computes the same bits.
-#[inline(always)]
-pub fn sqrt_pos(x: f32) -> f32 {
-    let mut r = f32::from_bits(0x5f37_59df - (x.to_bits() >> 1));
-    let hx = 0.5 * x;
-    for _ in 0..3 {
-        r = r * (1.5 - hx * r * r);
-    }
-    x * r
-}
-
 /// `e^x` for `x ≤ 0`; `0` below `-87` (where `e^x` would be subnormal) and
 /// for NaN. The host clamps and selects (branch-free, vectorised); the
 /// Cortex-M branches (no float select there, and a weight that small is
@@ -179,31 +138,6 @@ fn exp_neg_clamped(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::{arm_form, form};
-
-    #[test]
-    fn ln_unit_and_sqrt_pos_follow_libm() {
-        // Every 97th float of [2⁻²⁶, 1): roughening's uniforms and more.
-        let mut worst = (0.0f32, 0.0f32);
-        let mut b = (2.0f32.powi(-26)).to_bits();
-        while b < 1.0f32.to_bits() {
-            let x = f32::from_bits(b);
-            let (got, want) = (super::ln_unit(x), libm::logf(x));
-            let err = (got - want).abs() / f32::EPSILON / want.abs().max(f32::MIN_POSITIVE);
-            worst.0 = worst.0.max(err);
-            b += 97;
-        }
-        assert!(worst.0 <= 2.0, "ln_unit: {} ulps", worst.0);
-        // The radius's argument, −2 ln u, lies in (6·10⁻⁸, 34.7].
-        let mut b = (1e-8f32).to_bits();
-        while b < 64.0f32.to_bits() {
-            let x = f32::from_bits(b);
-            let (got, want) = (super::sqrt_pos(x), libm::sqrtf(x));
-            worst.1 = worst.1.max((got - want).abs() / want / f32::EPSILON);
-            b += 97;
-        }
-        assert!(worst.1 <= 4.0, "sqrt_pos: {} ulps", worst.1);
-        assert_eq!(super::ln_unit(1.0), 0.0);
-    }
 
     #[test]
     fn both_quadrant_forms_give_the_same_bits() {
