@@ -27,18 +27,13 @@ import re
 import subprocess
 import sys
 
+import qemu_segments
+
 
 def main():
-    if len(sys.argv) != 4:
-        sys.exit(__doc__)
-    elf, log = sys.argv[1], sys.argv[2]
-    listing = sys.argv[3] == "list"
-    want = -1 if listing else int(sys.argv[3])
-    nm = subprocess.check_output(["llvm-nm", elf], text=True)
-    marks = [l.split()[0] for l in nm.splitlines() if "HostStream" in l and "write_str" in l]
-    if not marks:
-        sys.exit(f"{elf}: no HostStream::write_str symbol to split the run at")
-    mark = int(marks[0], 16)
+    elf, log, want = qemu_segments.args(__doc__)
+    listing = want < 0
+    mark = qemu_segments.write_str_mark(elf)
     blocks, runs, seg, cur = {}, collections.Counter(), 0, None
     sizes = collections.Counter()
     with open(log, errors="replace") as f:
