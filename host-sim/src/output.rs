@@ -78,6 +78,17 @@ pub struct Summary {
     pub target_core_share_84mhz: Option<f64>,
     /// The same at 168 MHz (an STM32F4 at its fastest).
     pub target_core_share_168mhz: Option<f64>,
+    /// The largest of those measures: the step a control period must have
+    /// room for (a global start or a re-converging cloud's progressive
+    /// correction, several times the mean); `None` where the target
+    /// measures nothing.
+    pub target_cycles_max_step: Option<u32>,
+    /// The step that took [`Summary::target_cycles_max_step`] (the first
+    /// if several did).
+    pub target_cycles_max_at_step: Option<u32>,
+    /// The largest step as a share of a core at the control rate, at
+    /// 168 MHz: above 1 the core cannot keep the rate in that step.
+    pub target_core_share_168mhz_max: Option<f64>,
     /// Whether the plan finished (chosen and specific modes).
     pub plan_completed: bool,
     /// Mean detections per step.
@@ -138,6 +149,7 @@ impl Summary {
             .collect();
         let cycles =
             (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64);
+        let worst = worst_step(steps);
         Summary {
             mode: rec.mode.clone(),
             seed: rec.seed,
@@ -166,6 +178,10 @@ impl Summary {
             target_cycles_per_step: cycles,
             target_core_share_84mhz: cycles.map(|c| c / (84e6 * f64::from(cfg.dt))),
             target_core_share_168mhz: cycles.map(|c| c / (168e6 * f64::from(cfg.dt))),
+            target_cycles_max_step: worst.map(|s| s.step_cycles),
+            target_cycles_max_at_step: worst.map(|s| s.step),
+            target_core_share_168mhz_max: worst
+                .map(|s| f64::from(s.step_cycles) / (168e6 * f64::from(cfg.dt))),
             plan_completed,
             mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
                 / steps.len().max(1) as f64,
@@ -377,5 +393,66 @@ impl From<serde_json::Error> for OutputError {
 impl From<crate::plots::PlotError> for OutputError {
     fn from(e: crate::plots::PlotError) -> Self {
         OutputError::Plot(e)
+    }
+}
+
+/// The measured step (`step_cycles > 0`) with the largest measure, the
+/// first of equals (`Iterator::max_by_key` would keep the last).
+fn worst_step(steps: &[crate::record::StepRecord]) -> Option<&crate::record::StepRecord> {
+    steps.iter().filter(|s| s.step_cycles > 0).fold(
+        None,
+        |w: Option<&crate::record::StepRecord>, s| match w {
+            Some(w) if w.step_cycles >= s.step_cycles => Some(w),
+            _ => Some(s),
+        },
+    )
+}
+
+#[cfg(test)]
+mod worst_step_tests {
+    use super::worst_step;
+    use crate::record::StepRecord;
+    use firmware::model::Pose;
+
+    fn step(step: u32, step_cycles: u32) -> StepRecord {
+        let pose = Pose {
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+        };
+        StepRecord {
+            step,
+            t_s: 0.1 * f64::from(step),
+            truth: pose,
+            odometry: pose,
+            estimate: pose,
+            cov: [0.0; 6],
+            n_eff: 100.0,
+            detections: Vec::new(),
+            position_error_m: 0.0,
+            heading_error_rad: 0.0,
+            stages: 0,
+            resampled: false,
+            answered: step_cycles > 0,
+            localised: true,
+            drive_mode: None,
+            goal: None,
+            step_us: 1.0,
+            step_cycles,
+        }
+    }
+
+    #[test]
+    fn the_worst_step_is_the_first_largest_measured_one() {
+        let steps: Vec<_> = [0, 5, 9, 0, 9, 3]
+            .into_iter()
+            .enumerate()
+            .map(|(i, c)| step(i as u32 + 1, c))
+            .collect();
+        let w = worst_step(&steps).expect("measured steps");
+        assert_eq!((w.step, w.step_cycles), (3, 9));
+        // Nothing measured (sil, direct): no worst step.
+        assert!(worst_step(&[step(1, 0), step(2, 0)]).is_none());
+        assert!(worst_step(&[]).is_none());
     }
 }
