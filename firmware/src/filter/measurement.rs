@@ -703,8 +703,7 @@ fn class_sweep<
             // All round: every landmark is in view.
             t.class_ll - known_penalty::<true>(cs[i], sn[i], xs[i], ys[i], lm, &k.kc)
         } else {
-            let ux = cs[i] * k.cz - sn[i] * k.sz;
-            let uy = sn[i] * k.cz + cs[i] * k.sz;
+            let (ux, uy) = rotate(cs[i], sn[i], k.cz, k.sz);
             let g = innovation_sq(ux, uy, dx, dy);
             let seen = ALL_ROUND
                 || k.fov
@@ -754,10 +753,9 @@ fn class_pair_sweep(
 ) {
     let len = acc.len();
     let [xs, ys, cs, sn] = trim4(len, [xs, ys, cs, sn]);
-    let (cz, sz, nf) = (k.scaled.cz, k.scaled.sz, k.kc.neg_floor);
+    let (scaled, nf) = (k.scaled, k.kc.neg_floor);
     for i in 0..len {
-        let ux = cs[i] * cz - sn[i] * sz;
-        let uy = sn[i] * cz + cs[i] * sz;
+        let (ux, uy) = scaled.rotate(cs[i], sn[i]);
         let v1 = t1.class_ll - scaled_penalty_to(ux, uy, t1.lx - xs[i], t1.ly - ys[i], nf);
         let v2 = t2.class_ll - scaled_penalty_to(ux, uy, t2.lx - xs[i], t2.ly - ys[i], nf);
         let b = kernel::max(v2, kernel::max(v1, f32::NEG_INFINITY));
@@ -773,6 +771,16 @@ pub(super) struct KnownDet {
     pub(super) sz: f32,
     pub(super) lx: f32,
     pub(super) ly: f32,
+}
+
+impl KnownDet {
+    /// The direction a particle with heading unit vector `(c, s)` would
+    /// measure this detection in, in the world frame: [`rotate`] by the
+    /// bearing's unit vector (scaled by `√inv2var` in the scaled form).
+    #[inline(always)]
+    pub(super) fn rotate(self, c: f32, s: f32) -> (f32, f32) {
+        rotate(c, s, self.cz, self.sz)
+    }
 }
 
 /// One particle's penalty for a known detection: minus its floored
@@ -793,8 +801,7 @@ pub(super) fn known_penalty<const BEHIND_FLOORS: bool>(
     d: KnownDet,
     k: &KnownConsts,
 ) -> f32 {
-    let ux = c * d.cz - s * d.sz;
-    let uy = s * d.cz + c * d.sz;
+    let (ux, uy) = d.rotate(c, s);
     if BEHIND_FLOORS {
         scaled_penalty_to(ux, uy, d.lx - x, d.ly - y, k.neg_floor)
     } else {
@@ -854,8 +861,7 @@ pub(super) fn known_sweep<const F: bool, const G: usize, const P: u32>(
         let mut a = acc[k];
         for (j, (det, (lx2, ly2))) in d.into_iter().zip(d2).enumerate() {
             a -= if F && (P >> j) & 1 == 1 {
-                let ux = c * det.cz - s * det.sz;
-                let uy = s * det.cz + c * det.sz;
+                let (ux, uy) = det.rotate(c, s);
                 let q1 = scaled_penalty_to(ux, uy, det.lx - x, det.ly - y, nf);
                 kernel::min(scaled_penalty_to(ux, uy, lx2 - x, ly2 - y, nf), q1)
             } else {
@@ -921,6 +927,27 @@ pub(super) fn finite_only(x: f32, y: f32, ll: f32) -> f32 {
     } else {
         f32::NEG_INFINITY
     }
+}
+
+/// The heading unit vector `(c, s)` rotated by a bearing's unit vector
+/// `(cz, sz)`: the direction, in the world frame, in which a particle
+/// with that heading would measure a detection at that bearing (the
+/// angle sum `θ + z` as `(cos, sin)`, without a `sin_cos` per particle).
+/// It is unit when both are; a scaled `(cz, sz)` scales it alike.
+///
+/// Written as exactly these operations, in this order: each of the four
+/// products rounded to `f32`, then one difference and one sum, `c·cz −
+/// s·sz` and `s·cz + c·sz`. Rust never contracts a multiply and an add
+/// into a fused multiply-add, and nothing here asks for one (no
+/// `mul_add`), so x86 SSE2, the Cortex-M4F's FPU and the M0's soft float
+/// all round the same way and every target computes the same bits; an
+/// FMA, or a different pairing of products and sums, would move the last
+/// bit and with it every trace. One helper for every f32 site (the known,
+/// class and pair sweeps, and `prune`'s block centre) keeps them the same
+/// operations.
+#[inline(always)]
+pub(super) fn rotate(c: f32, s: f32, cz: f32, sz: f32) -> (f32, f32) {
+    (c * cz - s * sz, s * cz + c * sz)
 }
 
 /// A generalised squared innovation between the measured direction `u`

@@ -47,6 +47,7 @@
 //! ```
 
 use super::lanes::BLOCK;
+use super::measurement::rotate;
 use crate::geometry::wrap;
 use crate::hal::MAX_DETECTIONS;
 use crate::map::{Class, Map};
@@ -523,7 +524,7 @@ impl<const L: usize> BlockBound<L> {
     #[inline]
     pub(super) fn direction(&self, cz: f32, sz: f32) -> (f32, f32) {
         let (c, s) = self.heading;
-        (c * cz - s * sz, s * cz + c * sz)
+        rotate(c, s, cz, sz)
     }
 
     /// Whether landmark `j` (its index in the map) may change the term of
@@ -908,15 +909,13 @@ mod tests {
                 };
                 for k in 0..n {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
-                    let ux = cs[k] * cz - sn[k] * sz;
-                    let uy = sn[k] * cz + cs[k] * sz;
+                    let (ux, uy) = rotate(cs[k], sn[k], cz, sz);
                     let term = match pass.class_scale() {
                         // The scaled form (all round): the known sweep's
                         // penalty.
                         Some(scale) => {
                             let (cz, sz) = (cz * scale, sz * scale);
-                            let ux = cs[k] * cz - sn[k] * sz;
-                            let uy = sn[k] * cz + cs[k] * sz;
+                            let (ux, uy) = rotate(cs[k], sn[k], cz, sz);
                             let (dot, cross) = (ux * dx + uy * dy, ux * dy - uy * dx);
                             let p = if dot > 0.0 {
                                 cross * cross / (dx * dx + dy * dy)
