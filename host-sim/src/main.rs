@@ -88,16 +88,36 @@ struct WheelStepArgs {
     )]
     out: PathBuf,
     /// The set-point step, m/s.
-    #[arg(long, value_name = "MPS", default_value_t = 0.3)]
+    #[arg(
+        long,
+        value_name = "MPS",
+        default_value_t = 0.3,
+        allow_negative_numbers = true
+    )]
     speed: f64,
     /// The load: the speed it costs the motor at its duty, m/s.
-    #[arg(long, value_name = "MPS", default_value_t = 0.15)]
+    #[arg(
+        long,
+        value_name = "MPS",
+        default_value_t = 0.15,
+        allow_negative_numbers = true
+    )]
     load: f64,
     /// When the load is applied, s.
-    #[arg(long, value_name = "S", default_value_t = 0.6)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.6,
+        allow_negative_numbers = true
+    )]
     load_at: f64,
     /// Simulated time, s.
-    #[arg(long, value_name = "S", default_value_t = 1.5)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 1.5,
+        allow_negative_numbers = true
+    )]
     duration: f64,
 }
 
@@ -134,7 +154,7 @@ enum TargetArg {
 /// Where the firmware runs.
 #[derive(Args, Debug)]
 struct FirmwareArgs {
-    /// Where the firmware runs [default: sil].
+    /// Where the firmware runs.
     #[arg(long, value_enum, default_value = "sil")]
     target: TargetArg,
     /// The board ELF for --target qemu or qemu-m0 [default: build it].
@@ -189,7 +209,7 @@ enum RunMode {
     Chosen {
         /// Waypoints as "x,y;x,y;..." in metres, or a file with one "x,y"
         /// per line ('#' starts a comment).
-        #[arg(long, value_name = "LIST|FILE")]
+        #[arg(long, value_name = "LIST|FILE", allow_hyphen_values = true)]
         waypoints: Option<String>,
         #[command(flatten)]
         common: Common,
@@ -200,7 +220,7 @@ enum RunMode {
     Specific {
         /// Segments as "v,w,t;..." (m/s, rad/s, s), or a file with one
         /// "v,w,t" per line.
-        #[arg(long, value_name = "LIST|FILE")]
+        #[arg(long, value_name = "LIST|FILE", allow_hyphen_values = true)]
         commands: Option<String>,
         #[command(flatten)]
         common: Common,
@@ -234,25 +254,26 @@ struct Common {
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
     /// Seed of every random stream of the run [default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     seed: Option<u64>,
     /// Steps to run (random), or the most steps (chosen, specific) [default: 600].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     steps: Option<u32>,
     /// Particles [default: 1000; at most 131072].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     particles: Option<u32>,
     /// Landmarks on the generated map [default: 40; at most 256].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     landmarks: Option<u32>,
     /// Half the side of the square map, metres [default: 50].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     map_half: Option<f32>,
-    /// Sensor field of view, degrees [default: 360].
-    #[arg(long, value_name = "DEG")]
+    /// Sensor field of view, degrees, in (0, 360] (a camera: 90 to 120)
+    /// [default: 360].
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     fov_deg: Option<f32>,
     /// Bearing noise standard deviation, degrees [default: 2].
-    #[arg(long, value_name = "DEG")]
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     bearing_noise_deg: Option<f32>,
     /// Which landmarks the sensor reports per step [default: all].
     #[arg(long, value_enum)]
@@ -260,23 +281,24 @@ struct Common {
     /// Whether detections carry landmark ids [default: known].
     #[arg(long, value_enum)]
     correspondence: Option<CorrArg>,
-    /// Probability that the sensor reports a wrong colour [default: 0].
-    #[arg(long, value_name = "P")]
+    /// Probability that the sensor reports a wrong colour, 0 to 1 [default: 0].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     class_confusion: Option<f32>,
-    /// Probability per detection of an extra spurious one [default: 0].
-    #[arg(long, value_name = "P")]
+    /// Probability per detection of an extra spurious one, 0 to 1 [default: 0].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     outlier_rate: Option<f32>,
     /// Most detections the sensor reports a step, the first in id order (a
     /// camera that reports at most N a frame) [default: 64; 1 to 64]. A
     /// firmware built for fewer (the micro:bit's nodes: 16) refuses a run
     /// above its capacity before it starts.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     max_detections: Option<u32>,
     /// Control period, seconds [default: 0.1].
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     dt: Option<f32>,
-    /// Teleport the true robot to a random pose before this step.
-    #[arg(long, value_name = "STEP")]
+    /// Teleport the true robot to a random pose before this step (1 to
+    /// --steps) [default: none].
+    #[arg(long, value_name = "STEP", allow_negative_numbers = true)]
     kidnap_at: Option<u32>,
     /// How the wheels follow the set-points: ideal, or robot.toml's motor
     /// and wheel-speed loop (lag: also robot.toml's geometry) [default: ideal].

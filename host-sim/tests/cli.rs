@@ -131,6 +131,22 @@ fn bad_input_is_one_line_non_zero_and_writes_nothing() {
             "--bearing-noise-deg",
         ),
         (vec!["run", "random", "--fov-deg", "720"], "--fov-deg"),
+        // A negative number reaches the range check, not clap's "unexpected
+        // argument '-9'".
+        (
+            vec!["run", "random", "--fov-deg", "-90"],
+            "--fov-deg must be in (0, 360], got -90",
+        ),
+        (
+            vec!["run", "random", "--bearing-noise-deg", "-2"],
+            "--bearing-noise-deg",
+        ),
+        (vec!["run", "random", "--steps", "-1"], "--steps"),
+        // A file that is not there is named as one, not parsed as a list.
+        (
+            vec!["run", "chosen", "--waypoints", "/nonexistent/wp.txt"],
+            "cannot read /nonexistent/wp.txt",
+        ),
         (vec!["run", "random", "--dt", "0"], "--dt"),
         (vec!["run", "random", "--frobnicate"], "frobnicate"),
         (vec!["run", "chosen"], "--waypoints"),
@@ -174,6 +190,25 @@ fn bad_input_is_one_line_non_zero_and_writes_nothing() {
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     }
     let _ = std::fs::remove_file(&bad_toml);
+}
+
+/// Lists whose first number is negative are lists, not flags: the README's
+/// own waypoints start at x = -20 as often as not.
+#[test]
+fn lists_may_start_with_a_minus_sign() {
+    for args in [
+        ["run", "chosen", "--waypoints", "-20,5;10,0"],
+        ["run", "specific", "--commands", "-0.5,0,1"],
+    ] {
+        let out = scratch("neg");
+        let o = run(&[&args[..], &["--steps", "20", "--quiet"]].concat(), &out);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
 }
 
 #[test]

@@ -250,9 +250,11 @@ impl fmt::Display for ConfigError {
                 }
                 f.write_str(&one_line(&source.to_string()))
             }
-            ConfigError::ReadList { path, source } => {
-                write!(f, "cannot read {}: {source}", path.display())
-            }
+            ConfigError::ReadList { path, source } => write!(
+                f,
+                "cannot read {}: {source} (a list argument is a file, or numbers such as \"10,0;10,10\")",
+                path.display()
+            ),
             ConfigError::List(e) => write!(f, "{e}"),
             ConfigError::Zero { key, why } => write!(f, "{key} must be at least 1{why}"),
             ConfigError::TooManyParticles(n) => write!(

@@ -16,10 +16,13 @@ pub fn parse_commands(text: &str) -> Result<Vec<[f32; 3]>, ListError> {
 }
 
 /// Reads a list argument: if it names an existing file, its contents (one
-/// tuple per line, `#` comments allowed), else the text itself.
+/// tuple per line, `#` comments allowed), else the text itself. Text with
+/// no comma cannot be a list (every tuple has one), so it is taken for a
+/// file: a mistyped or missing file is named as such, not parsed as a
+/// malformed waypoint.
 pub fn list_argument(arg: &str) -> Result<String, ConfigError> {
     let p = Path::new(arg);
-    if p.is_file() {
+    if p.is_file() || !(arg.contains(',') || arg.trim().is_empty()) {
         std::fs::read_to_string(p).map_err(|source| ConfigError::ReadList {
             path: p.to_path_buf(),
             source,

@@ -62,7 +62,7 @@ pub struct PickArgs {
     /// Particles (the page can change it) [default: 1000].
     #[arg(long)]
     pub particles: Option<u32>,
-    /// Port on 127.0.0.1 [default: 0, an ephemeral port].
+    /// Port on 127.0.0.1 (0: an ephemeral port).
     #[arg(long, default_value_t = 0)]
     pub port: u16,
     /// Open the page in the default browser (`$BROWSER`, else `xdg-open`).
