@@ -909,13 +909,17 @@ mod tests {
                 };
                 for k in 0..n {
                     let (dx, dy) = (lm.x - xs[k], lm.y - ys[k]);
-                    let (ux, uy) = rotate(cs[k], sn[k], cz, sz);
+                    // Written out, not `measurement::rotate`: the reference stays
+                    // independent of the code under test.
+                    let ux = cs[k] * cz - sn[k] * sz;
+                    let uy = sn[k] * cz + cs[k] * sz;
                     let term = match pass.class_scale() {
                         // The scaled form (all round): the known sweep's
                         // penalty.
                         Some(scale) => {
                             let (cz, sz) = (cz * scale, sz * scale);
-                            let (ux, uy) = rotate(cs[k], sn[k], cz, sz);
+                            let ux = cs[k] * cz - sn[k] * sz;
+                            let uy = sn[k] * cz + cs[k] * sz;
                             let (dot, cross) = (ux * dx + uy * dy, ux * dy - uy * dx);
                             let p = if dot > 0.0 {
                                 cross * cross / (dx * dx + dy * dy)

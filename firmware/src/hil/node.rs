@@ -620,7 +620,10 @@ impl<const N: usize, const L: usize, const W: usize, A: Arith> Node<N, L, W, A> 
         seq: u32,
         out: &mut Wr,
     ) -> Result<(), Wr::Error> {
-        if !self.app.is_ready() || self.last_output.is_none() {
+        // Right after `Reset` no step has run and `last_seq` is 0: seq 0
+        // is the initial cloud (SPEC.md §8), which the host's Fig. 4 and
+        // Fig. 7b draw.
+        if !self.app.is_ready() {
             return self.error(ErrorCode::NotReady, 0, out);
         }
         if seq != self.last_seq {

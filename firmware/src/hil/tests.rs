@@ -250,6 +250,24 @@ fn a_session_steps_and_answers_in_order() {
         }]
     ));
     set_up(&mut node);
+    // Before the first step: the initial cloud is seq 0, and only seq 0.
+    let initial = talk(&mut node, &HostMsg::RequestParticles { seq: 0 });
+    assert_eq!(initial.len(), 7, "{initial:?}");
+    assert!(matches!(
+        initial[0],
+        DeviceMsg::Particles {
+            offset: 0,
+            total: 200,
+            ..
+        }
+    ));
+    assert!(matches!(
+        talk(&mut node, &HostMsg::RequestParticles { seq: 1 })[..],
+        [DeviceMsg::Error {
+            code: ErrorCode::OutOfOrder,
+            detail: 0
+        }]
+    ));
     for seq in 1..=5 {
         match &talk(&mut node, &step(seq, 10 * seq as i32))[..] {
             [DeviceMsg::StepOutput(o)] => assert_eq!(o.seq, seq),
