@@ -10,7 +10,7 @@ use super::moments::Moments;
 use super::{Arith, ParticleFilter};
 use crate::geometry::wrap;
 use crate::map::Bounds;
-use crate::math::{self, PI};
+use crate::math::{self, kernel, PI};
 use crate::sampling;
 use rand_core::Rng;
 
@@ -312,8 +312,13 @@ impl<const N: usize, A: Arith> ParticleFilter<N, A> {
             sy += dy;
             sxx += dx * dx;
             syy += dy * dy;
-            sc += math::cos(A::angle_f32(self.th[i]));
-            ss += math::sin(A::angle_f32(self.th[i]));
+            // The branch-free kernel, not `libm`: a heading is in [−π, π],
+            // and `libm::sinf`/`cosf` reduce and evaluate in `f64`, which a
+            // Cortex-M4F's single-precision FPU does in software (~2 300
+            // instructions the pair in QEMU: half of a stage's cost there).
+            let (s, c) = kernel::sin_cos(A::angle_f32(self.th[i]));
+            sc += c;
+            ss += s;
         }
         let var = |s: f32, s2: f32| (s2 / nf - (s / nf) * (s / nf)).max(0.0);
         // Circular standard deviation from the mean resultant length.
