@@ -450,19 +450,6 @@ fn run(mode: &RunMode) -> Result<String, CliError> {
         })?;
     }
     let mut line = summary.one_line(&common.out);
-    if let (Some(mean), Some(max), Some(at)) = (
-        summary.target_cycles_per_step,
-        summary.target_cycles_max_step,
-        summary.target_cycles_max_at_step,
-    ) {
-        // What the target measured (QEMU: instructions; a board: cycles),
-        // mean and worst, as shares of a 168 MHz core at the control rate.
-        line.push_str(&format!(
-            "; target: {mean:.0} a step ({:.1} % of 168 MHz), worst {max} at step {at} ({:.1} %)",
-            100.0 * summary.target_core_share_168mhz.unwrap_or(f64::NAN),
-            100.0 * summary.target_core_share_168mhz_max.unwrap_or(f64::NAN),
-        ));
-    }
     if let Some(l) = &out.link {
         line.push_str(&format!(
             "; link: {} steps lost, {} outputs lost",

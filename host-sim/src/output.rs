@@ -150,6 +150,8 @@ impl Summary {
         let cycles =
             (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64);
         let worst = worst_step(steps);
+        // A number of cycles a step as a share of a core at `hz`.
+        let share = |c: f64, hz: f64| c / (hz * f64::from(cfg.dt));
         Summary {
             mode: rec.mode.clone(),
             seed: rec.seed,
@@ -176,12 +178,11 @@ impl Summary {
             mean_step_us: steps.iter().map(|s| s.step_us).sum::<f64>() / steps.len().max(1) as f64,
             filter_us_per_step: None,
             target_cycles_per_step: cycles,
-            target_core_share_84mhz: cycles.map(|c| c / (84e6 * f64::from(cfg.dt))),
-            target_core_share_168mhz: cycles.map(|c| c / (168e6 * f64::from(cfg.dt))),
+            target_core_share_84mhz: cycles.map(|c| share(c, 84e6)),
+            target_core_share_168mhz: cycles.map(|c| share(c, 168e6)),
             target_cycles_max_step: worst.map(|s| s.step_cycles),
             target_cycles_max_at_step: worst.map(|s| s.step),
-            target_core_share_168mhz_max: worst
-                .map(|s| f64::from(s.step_cycles) / (168e6 * f64::from(cfg.dt))),
+            target_core_share_168mhz_max: worst.map(|s| share(f64::from(s.step_cycles), 168e6)),
             plan_completed,
             mean_detections: steps.iter().map(|s| s.detections.len() as f64).sum::<f64>()
                 / steps.len().max(1) as f64,
@@ -222,7 +223,27 @@ impl Summary {
             self.final_heading_error_deg,
             self.mean_step_us,
             out.display()
-        )
+        ) + &self.target_line()
+    }
+
+    /// What the target measured (QEMU: instructions; a board: cycles), mean
+    /// and worst, as shares of a 168 MHz core at the control rate; empty
+    /// where it measures nothing (sil, direct).
+    fn target_line(&self) -> String {
+        match (
+            self.target_cycles_per_step,
+            self.target_core_share_168mhz,
+            self.target_cycles_max_step,
+            self.target_cycles_max_at_step,
+            self.target_core_share_168mhz_max,
+        ) {
+            (Some(mean), Some(share), Some(max), Some(at), Some(share_max)) => format!(
+                "; target: {mean:.0} a step ({:.1} % of 168 MHz), worst {max} at step {at} ({:.1} %)",
+                100.0 * share,
+                100.0 * share_max,
+            ),
+            _ => String::new(),
+        }
     }
 }
 
@@ -397,15 +418,13 @@ impl From<crate::plots::PlotError> for OutputError {
 }
 
 /// The measured step (`step_cycles > 0`) with the largest measure, the
-/// first of equals (`Iterator::max_by_key` would keep the last).
+/// first of equals (`min_by_key` of the reverse keeps the first;
+/// `max_by_key` would keep the last).
 fn worst_step(steps: &[crate::record::StepRecord]) -> Option<&crate::record::StepRecord> {
-    steps.iter().filter(|s| s.step_cycles > 0).fold(
-        None,
-        |w: Option<&crate::record::StepRecord>, s| match w {
-            Some(w) if w.step_cycles >= s.step_cycles => Some(w),
-            _ => Some(s),
-        },
-    )
+    steps
+        .iter()
+        .filter(|s| s.step_cycles > 0)
+        .min_by_key(|s| std::cmp::Reverse(s.step_cycles))
 }
 
 #[cfg(test)]
